@@ -1,0 +1,313 @@
+//! The certificate: one entry per claim with a stable id, rendered as JSON or Markdown.
+//!
+//! | id | statement |
+//! |---|---|
+//! | `def1.region` | Def. 1, the region `G_f(π)` (always "holds": it is a computation) |
+//! | `def2.reliable` | Def. 2, π is reliable |
+//! | `def3.cond1`, `def3.cond2`, `def3.lyapunov` | Def. 3, its conditions and their conjunction |
+//! | `thm1.literal` | Thm. 1 as printed; `holds: false` exactly on a counterexample |
+//! | `thm1.reachable` | the proved variant (closed-loop Lyapunov decrease) |
+//! | `lemma2.identity` | Lemma 2 on every prefix up to the horizon |
+//! | `prop3.bound` | Prop. 3's bound (Eq. 78–81), under the paper's hypothesis |
+//! | `prop1.existence` | Prop. 1, coverage ⇒ a reliable policy exists |
+
+pub mod markdown;
+
+use crate::error::{Error, Result};
+use crate::mdp::{Instance, dataset_states};
+use crate::num::{Scalar, Tri};
+use crate::theory::lemma2::{Lemma2Verdict, check_lemma2};
+use crate::theory::lyapunov::{Def3Verdict, check_lyapunov};
+use crate::theory::prop1::{Prop1Verdict, check_prop1};
+use crate::theory::prop3::{Prop3Verdict, check_prop3};
+use crate::theory::region::{Region, reliable_region};
+use crate::theory::reliable::{Def2Verdict, check_reliable};
+use crate::theory::thm1::{LiteralVerdict, ReachableVerdict, literal, reachable};
+use crate::theory::{Settings, Trajectory};
+use serde::Serialize;
+use serde_json::{Value, json};
+use indexmap::IndexMap;
+
+pub const FORMAT: &str = "luc-certificate/1";
+
+/// One claim's entry.
+#[derive(Clone, Debug, Serialize)]
+pub struct Claim {
+    /// The statement checked, in the paper's words (condensed).
+    pub statement: String,
+    /// How it was read where the paper is ambiguous.
+    pub reading: String,
+    /// `true` / `false`, or `null` when not applicable, undecided or not checked.
+    pub holds: Option<bool>,
+    /// `verified`, `falsified`, `undecided`, `not_applicable` or `not_checked`.
+    pub status: &'static str,
+    /// This instance refutes the statement.
+    pub counterexample: bool,
+    pub evidence: Value,
+}
+
+impl Claim {
+    fn new(statement: &str, reading: impl Into<String>, holds: Tri, evidence: Value) -> Claim {
+        Claim {
+            statement: statement.into(),
+            reading: reading.into(),
+            holds: holds.to_option(),
+            status: match holds {
+                Tri::True => "verified",
+                Tri::False => "falsified",
+                Tri::Unknown => "undecided",
+            },
+            counterexample: false,
+            evidence,
+        }
+    }
+    fn status(mut self, s: &'static str) -> Claim {
+        self.status = s;
+        self.holds = None;
+        self
+    }
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct ModelInfo {
+    pub states: usize,
+    pub actions: usize,
+    pub transitions: usize,
+    pub deterministic: bool,
+    pub gamma: Value,
+    pub threshold: Value,
+    pub dataset_size: usize,
+    /// What "s ∈ D" meant: `first` or `first_and_next`.
+    pub dataset_states: &'static str,
+    pub d_states: Vec<usize>,
+    pub zeta_source: crate::mdp::ZetaSource,
+    pub state_names: Vec<String>,
+    pub action_names: Vec<String>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    pub reliable: Option<bool>,
+    pub lyapunov: Option<bool>,
+    /// Ids of the claims this instance refutes.
+    pub counterexamples: Vec<String>,
+    /// `0` verified, `1` a claim about the policy fails or is undecided.
+    pub exit_code: i32,
+}
+
+/// The serialisable certificate.
+#[derive(Clone, Debug, Serialize)]
+pub struct Certificate {
+    pub format: &'static str,
+    pub fixture: String,
+    pub description: String,
+    /// `exact` (rational arithmetic) or `f64`.
+    pub mode: &'static str,
+    /// The comparison tolerance (`null` in exact mode).
+    pub tolerance: Option<f64>,
+    pub settings: Settings,
+    pub model: ModelInfo,
+    pub summary: Summary,
+    pub claims: IndexMap<String, Claim>,
+}
+
+/// The typed verdicts behind a certificate (for renderers and tests).
+#[derive(Clone, Debug)]
+pub struct Report<S: Scalar> {
+    pub region: Region<S>,
+    pub def2: Def2Verdict<S>,
+    pub def3: Def3Verdict<S>,
+    pub thm1: LiteralVerdict,
+    pub thm1_reachable: ReachableVerdict<S>,
+    pub lemma2: Lemma2Verdict<S>,
+    pub prop3: Prop3Verdict<S>,
+    pub prop1: Prop1Verdict<S>,
+    pub certificate: Certificate,
+}
+
+fn to_value<T: Serialize>(v: &T) -> Value {
+    serde_json::to_value(v).unwrap_or(Value::Null)
+}
+
+/// Replays a Def. 2 counterexample: it must start in `D ∩ G`, follow the support of π and P, and
+/// end outside `G`. A certificate never reports a trajectory that fails this.
+pub fn replay_exit<S: Scalar>(inst: &Instance<S>, g: &Region<S>, d: &[usize], t: &Trajectory<S>) -> bool {
+    let (Some(&first), Some(&last)) = (t.states.first(), t.states.last()) else { return false };
+    if d.binary_search(&first).is_err() || !g.surely_in(first) || g.member[last] != Tri::False {
+        return false;
+    }
+    t.actions.len() + 1 == t.states.len()
+        && t.states.windows(2).zip(&t.actions).all(|(w, &a)| {
+            inst.policy.in_support(w[0], a) && inst.mdp.support(w[0], a).contains(&(w[1] as u32))
+        })
+}
+
+/// Runs every checker on an instance and assembles the certificate.
+pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Report<S>> {
+    let Some(c) = inst.threshold.clone() else {
+        return Err(Error::Usage(format!(
+            "{}: no threshold: give `threshold` in the fixture or --threshold",
+            inst.name
+        )));
+    };
+    let tol = settings.tolerance;
+    let mdp = &inst.mdp;
+    let d = dataset_states(mdp.n_states, &inst.dataset, inst.dataset_states);
+    let zp = inst.zeta_pi();
+    let g = reliable_region(zp.clone(), c.clone(), tol);
+    let def2 = check_reliable(mdp, &inst.policy, &g, &d, settings.per_start_limit);
+    if let Some(t) = &def2.exit {
+        if !replay_exit(inst, &g, &d, t) {
+            return Err(Error::Unsupported("internal: a Def. 2 counterexample failed its replay".into()));
+        }
+    }
+    let def3 = check_lyapunov(mdp, &inst.policy, &zp, &c, &d, tol);
+    let thm1 = literal(mdp, &def3, &def2, &d);
+    let thm1_r = reachable(mdp, &inst.policy, &zp, &def2, &d, tol);
+    let horizon = inst.horizon.unwrap_or(settings.horizon);
+    let lemma2 = check_lemma2(mdp, &inst.policy, &inst.zeta, &d, horizon, settings.path_budget, tol);
+    let mut weights = std::collections::BTreeMap::new();
+    for x in &inst.dataset {
+        *weights.entry(x.s).or_insert(0u64) += 1;
+    }
+    let weights: Vec<(usize, u64)> = weights.into_iter().collect();
+    let prop3 = check_prop3(mdp, &inst.policy, &zp, &c, &d, &weights, horizon, settings.work_budget, tol);
+    let prop1 = check_prop1(mdp, &inst.zeta, &c, &inst.dataset, &d, tol);
+
+    let mut claims: IndexMap<String, Claim> = IndexMap::new();
+    let reading_d = format!("s ∈ D: {}", inst.dataset_states.name());
+    claims.insert(
+        "def1.region".into(),
+        Claim::new(
+            "G_f(π) = { s : ζ_f(s,π) ≤ c }, ζ_f(s,π) = E_{a∼π(·|s)} ζ_f(s,a)",
+            "Eq. 2",
+            if g.undecided.is_empty() { Tri::True } else { Tri::Unknown },
+            json!({
+                "threshold": c.to_json(),
+                "inside": g.inside, "outside": g.outside, "undecided": g.undecided,
+                "zeta_pi": zp.iter().map(|z| z.to_json()).collect::<Vec<_>>(),
+            }),
+        ),
+    );
+    claims.insert(
+        "def2.reliable".into(),
+        Claim::new(
+            "∀ s ∈ D ∩ G_f(π), every s_t ∈ supp P(s_t | s₀ = s, π) lies in G_f(π)",
+            format!("{reading_d}; reachability over the supports of π and P"),
+            def2.holds,
+            to_value(&def2),
+        ),
+    );
+    claims.insert(
+        "def3.cond1".into(),
+        Claim::new("∀ s ∈ D: ζ_f(s,π) ≤ c", reading_d.clone(), def3.cond1, json!({ "violations": to_value(&def3.cond1_violations) })),
+    );
+    claims.insert(
+        "def3.cond2".into(),
+        Claim::new(
+            "∀ s ∈ D: max_{â ∈ supp π(·|s)} ζ_f(M(s,â),π) ≤ ζ_f(s,π)",
+            format!("{reading_d}; M read as: {}", if def3.reading == "support" { "every successor in supp P(·|s,â) (stochastic MDP)" } else { "the deterministic transition" }),
+            def3.cond2,
+            json!({ "violations": to_value(&def3.cond2_violations) }),
+        ),
+    );
+    claims.insert(
+        "def3.lyapunov".into(),
+        Claim::new("π is a Lyapunov policy: Def. 3 (1) ∧ (2)", reading_d.clone(), def3.lyapunov, json!({ "cond1": def3.cond1, "cond2": def3.cond2 })),
+    );
+    let mut lit = Claim::new(
+        "In a deterministic MDP, a Lyapunov policy (Def. 3) is reliable (Def. 2)",
+        "as printed; not applicable to stochastic MDPs",
+        thm1.implication.holds,
+        to_value(&thm1),
+    );
+    lit.counterexample = thm1.implication.counterexample;
+    if !thm1.implication.applicable {
+        lit = lit.status("not_applicable");
+    }
+    claims.insert("thm1.literal".into(), lit);
+    let mut var = Claim::new(
+        "If ζ(s',π) ≤ ζ(s,π) for every s reachable from D ∩ G under π, â ∈ supp π(·|s), s' ∈ supp P(·|s,â), then π is reliable",
+        "proved variant (theory/thm1.md); any MDP, Def. 3 (1) not needed",
+        thm1_r.implication.holds,
+        to_value(&thm1_r),
+    );
+    var.counterexample = thm1_r.implication.counterexample;
+    claims.insert("thm1.reachable".into(), var);
+    let mut l2 = Claim::new(
+        "Risk(π)|_{s₀,a₀} = sup_T E[ζ_T/ζ₀] = sup_T E[(Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] + ζ₀)/(ζ₀γ^T)]",
+        format!("every prefix of length ≤ {} from every (s₀ ∈ D, a₀); ζ_t = ζ(s_t,a_t)", lemma2.horizon_checked),
+        lemma2.holds,
+        to_value(&lemma2),
+    );
+    l2.counterexample = lemma2.holds.is_false();
+    if lemma2.pairs_checked == 0 {
+        l2 = l2.status("not_applicable");
+    }
+    claims.insert("lemma2.identity".into(), l2);
+    let p3 = Tri::from_bool(prop3.checked);
+    let p3_holds = prop3.hypothesis.implies(prop3.bound);
+    let mut p3c = Claim::new(
+        "If E_{d(s₀)} ζ(s₀,π) ≤ c then ∀ s ∈ D, T: E Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] ≤ (1−γ^T)/(1−γ)·max_{s∈D}(γ E ζ(s',π) − ζ(s,π))",
+        format!("Eq. 78–81 for the given π (Π = {{π}}), every s ∈ D and T ≤ {horizon}; ζ_t = ζ(s_t,π); {reading_d}"),
+        p3_holds,
+        to_value(&prop3),
+    );
+    p3c.counterexample = prop3.hypothesis.is_true() && prop3.bound.is_false();
+    if p3.is_false() {
+        p3c = p3c.status(if d.is_empty() { "not_applicable" } else { "not_checked" });
+    }
+    claims.insert("prop3.bound".into(), p3c);
+    let mut p1 = Claim::new(
+        "If sup π*(a|s)/π_β(a|s) ≤ C* (coverage of the optimal policy) then a reliable policy exists",
+        "coverage read on the dataset states; existence decided via the greatest invariant set W",
+        prop1.implication.holds,
+        to_value(&prop1),
+    );
+    p1.counterexample = prop1.implication.counterexample;
+    claims.insert("prop1.existence".into(), p1);
+
+    let counterexamples: Vec<String> =
+        claims.iter().filter(|(_, c)| c.counterexample).map(|(k, _)| k.clone()).collect();
+    let exit_code = if def2.holds.is_true() && def3.lyapunov.is_true() { 0 } else { 1 };
+    let certificate = Certificate {
+        format: FORMAT,
+        fixture: inst.name.clone(),
+        description: inst.description.clone(),
+        mode: S::MODE,
+        tolerance: if S::EXACT { None } else { Some(tol) },
+        settings: Settings { horizon, ..settings.clone() },
+        model: ModelInfo {
+            states: mdp.n_states,
+            actions: mdp.n_actions,
+            transitions: mdp.n_transitions(),
+            deterministic: mdp.is_deterministic(),
+            gamma: mdp.gamma.to_json(),
+            threshold: c.to_json(),
+            dataset_size: inst.dataset.len(),
+            dataset_states: inst.dataset_states.name(),
+            d_states: d.clone(),
+            zeta_source: inst.zeta_source.clone(),
+            state_names: mdp.state_names.clone(),
+            action_names: mdp.action_names.clone(),
+        },
+        summary: Summary {
+            reliable: def2.holds.to_option(),
+            lyapunov: def3.lyapunov.to_option(),
+            counterexamples,
+            exit_code,
+        },
+        claims,
+    };
+    Ok(Report {
+        region: g,
+        def2,
+        def3,
+        thm1,
+        thm1_reachable: thm1_r,
+        lemma2,
+        prop3,
+        prop1,
+        certificate,
+    })
+}

@@ -1,0 +1,29 @@
+//! # luc — Lyapunov Uncertainty Control, checked
+//!
+//! A verification harness for the paper *Towards Reliable Offline Reinforcement Learning via
+//! Lyapunov Uncertainty Control*. Map from the paper to the code:
+//!
+//! | paper | module |
+//! |---|---|
+//! | Sec. 3 setting: MDP, dataset D, policy π | [`mdp`] |
+//! | Eq. 4, the Bellman uncertainty ζ_f | [`uncertainty`] |
+//! | Def. 1 (Eq. 2), reliable region | [`theory::region`] |
+//! | Def. 2, reliable policy | [`theory::reliable`] |
+//! | Def. 3 (Eq. 3), Lyapunov policy | [`theory::lyapunov`] |
+//! | Thm. 1 (App. A.1, Eq. 13) and its proved variant | [`theory::thm1`] |
+//! | Lemma 2 (Eq. 29–32) | [`theory::lemma2`] |
+//! | Prop. 3 (Eq. 72–81) | [`theory::prop3`] |
+//! | Prop. 1 | [`theory::prop1`] |
+//! | the certificate (JSON, Markdown) | [`certificate`] |
+//!
+//! Checkers are generic over [`num::Scalar`]: rational fixtures are decided exactly.
+
+pub mod certificate;
+pub mod error;
+pub mod examples;
+pub mod mdp;
+pub mod num;
+pub mod theory;
+pub mod uncertainty;
+
+pub use error::{Error, Result};

@@ -1,0 +1,186 @@
+//! The `luc` command line: a thin layer over the library.
+
+use clap::{Parser, Subcommand, ValueEnum};
+use luc::certificate::{Report, certify, markdown};
+use luc::mdp::fixture::{self, AnyInstance, parse_cli_number};
+use luc::mdp::{DatasetStates, Instance};
+use luc::num::Scalar;
+use luc::theory::Settings;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "luc", version, about = "Lyapunov Uncertainty Control: check the paper's definitions and claims on finite MDPs")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Format {
+    Md,
+    Json,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Reading {
+    /// States occurring as first components of dataset tuples.
+    First,
+    /// First components and successors.
+    FirstAndNext,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Check Definitions 1–3, Theorem 1, Lemma 2, Propositions 1 and 3 on a fixture and print the
+    /// certificate. Exit 0: the policy is reliable and Lyapunov; 1: a claim about it fails or is
+    /// undecided; 2: bad input.
+    Check {
+        /// A `luc-mdp/1` JSON file, or the name of a built-in example (`luc fixtures`). Default:
+        /// the built-in `figure1-lyapunov`.
+        fixture: Option<String>,
+        /// Output format.
+        #[arg(long, value_enum, default_value = "md")]
+        format: Format,
+        /// The threshold c of Definition 1 (overrides the fixture's), e.g. `1/2` or `0.5`.
+        #[arg(long)]
+        threshold: Option<String>,
+        /// Tolerance of f64 comparisons (exact fixtures ignore it).
+        #[arg(long, default_value_t = 1e-9)]
+        tolerance: f64,
+        /// What "s ∈ D" means (overrides the fixture's `dataset_states`).
+        #[arg(long, value_enum)]
+        dataset_states: Option<Reading>,
+        /// Trajectory length for Lemma 2 and Proposition 3 (overrides the fixture's; at most 64).
+        #[arg(long)]
+        horizon: Option<usize>,
+        /// Write the certificate to this file (atomically) instead of standard output.
+        #[arg(long, short)]
+        output: Option<PathBuf>,
+    },
+    /// List the built-in teaching examples.
+    Fixtures,
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
+        }
+    };
+    match run(cli) {
+        Ok(code) => ExitCode::from(code),
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<u8> {
+    match cli.command {
+        Command::Fixtures => {
+            for (name, desc) in luc::examples::list() {
+                println!("{name:20} {desc}");
+            }
+            Ok(0)
+        }
+        Command::Check { fixture, format, threshold, tolerance, dataset_states, horizon, output } => {
+            if !(tolerance.is_finite() && tolerance >= 0.0) {
+                anyhow::bail!("--tolerance: {tolerance} must be a finite number ≥ 0");
+            }
+            if let Some(h) = horizon {
+                if h > 64 {
+                    anyhow::bail!("--horizon: {h} is larger than the maximum 64");
+                }
+            }
+            let inst = load(fixture.as_deref())?;
+            let opts = Opts {
+                format,
+                threshold,
+                settings: Settings { tolerance, ..Settings::default() },
+                dataset_states: dataset_states.map(|r| match r {
+                    Reading::First => DatasetStates::First,
+                    Reading::FirstAndNext => DatasetStates::FirstAndNext,
+                }),
+                horizon,
+                output,
+            };
+            match inst {
+                AnyInstance::Exact(i) => check(i, &opts),
+                AnyInstance::Float(i) => check(i, &opts),
+            }
+        }
+    }
+}
+
+struct Opts {
+    format: Format,
+    threshold: Option<String>,
+    settings: Settings,
+    dataset_states: Option<DatasetStates>,
+    horizon: Option<usize>,
+    output: Option<PathBuf>,
+}
+
+fn load(arg: Option<&str>) -> anyhow::Result<AnyInstance> {
+    let name = arg.unwrap_or(luc::examples::DEFAULT);
+    let path = Path::new(name);
+    if !path.exists() {
+        if let Some(text) = luc::examples::get(name) {
+            return Ok(fixture::parse(text, &format!("<built-in {name}>"), name)?);
+        }
+        if arg.is_some() {
+            anyhow::bail!("{name}: no such file, and not a built-in example (see `luc fixtures`)");
+        }
+    }
+    Ok(fixture::load(path)?)
+}
+
+fn check<S: Scalar>(mut inst: Instance<S>, o: &Opts) -> anyhow::Result<u8> {
+    if let Some(t) = &o.threshold {
+        let c: S = parse_cli_number(t, "--threshold")?;
+        inst.threshold = Some(c);
+    }
+    if let Some(d) = o.dataset_states {
+        inst.dataset_states = d;
+    }
+    if let Some(h) = o.horizon {
+        inst.horizon = Some(h);
+    }
+    let report: Report<S> = certify(&inst, &o.settings)?;
+    let text = match o.format {
+        Format::Json => serde_json::to_string_pretty(&report.certificate)? + "\n",
+        Format::Md => markdown::render(&inst, &report),
+    };
+    match &o.output {
+        Some(p) => write_atomic(p, text.as_bytes())?,
+        None => {
+            let mut out = std::io::stdout().lock();
+            // A closed pipe (e.g. `| head`) is not an error of the check.
+            let _ = out.write_all(text.as_bytes());
+        }
+    }
+    Ok(report.certificate.summary.exit_code as u8)
+}
+
+/// Writes through a temporary file in the same directory and renames it into place.
+fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("certificate");
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    let res = (|| -> std::io::Result<()> {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = res {
+        let _ = std::fs::remove_file(&tmp);
+        anyhow::bail!("{}: {e}", path.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,326 @@
+//! Finite MDPs, datasets and policies (the paper's Sec. 3 setting), and the `luc-mdp/1` fixture
+//! format ([`fixture`]).
+//!
+//! Conventions (stated once, used everywhere): values and operators carry no `(1−γ)` normalisation;
+//! `T^π f(s,a) = r(s,a) + γ Σ_{s'} P(s'|s,a) Σ_{a'} π(a'|s') f(s',a')`.
+
+pub mod fixture;
+
+use crate::num::Scalar;
+use serde::Serialize;
+
+/// A finite MDP `(S, A, P, R, γ)` with a sparse transition table.
+///
+/// Deterministic MDPs (every `P(·|s,a)` a point mass, written `M(s,a)` in the paper) store one
+/// successor per pair and no probabilities, so a 10⁶×4 table costs 16 MB.
+#[derive(Clone, Debug)]
+pub struct TabularMdp<S> {
+    pub n_states: usize,
+    pub n_actions: usize,
+    pub state_names: Vec<String>,
+    pub action_names: Vec<String>,
+    pub gamma: S,
+    /// `None`: deterministic layout, `succ[s*m+a] = M(s,a)`. `Some(off)`: pair `k` owns
+    /// `succ[off[k]..off[k+1]]` with probabilities `prob[off[k]..off[k+1]]` (all positive).
+    offsets: Option<Vec<usize>>,
+    succ: Vec<u32>,
+    prob: Vec<S>,
+    /// `r(s,a)`, row-major, when the fixture gives one.
+    pub reward: Option<Vec<S>>,
+}
+
+impl<S: Scalar> TabularMdp<S> {
+    /// A deterministic MDP from its successor table `next[s*m+a] = M(s,a)`.
+    pub fn deterministic(
+        state_names: Vec<String>,
+        action_names: Vec<String>,
+        gamma: S,
+        next: Vec<u32>,
+        reward: Option<Vec<S>>,
+    ) -> Self {
+        let (n, m) = (state_names.len(), action_names.len());
+        assert_eq!(next.len(), n * m, "successor table has the wrong size");
+        TabularMdp {
+            n_states: n,
+            n_actions: m,
+            state_names,
+            action_names,
+            gamma,
+            offsets: None,
+            succ: next,
+            prob: Vec::new(),
+            reward,
+        }
+    }
+
+    /// A stochastic MDP from per-pair successor lists `rows[s*m+a] = [(s', p)]` with `p > 0`.
+    /// If every row is a single successor with probability 1, the deterministic layout is used.
+    pub fn stochastic(
+        state_names: Vec<String>,
+        action_names: Vec<String>,
+        gamma: S,
+        rows: Vec<Vec<(u32, S)>>,
+        reward: Option<Vec<S>>,
+    ) -> Self {
+        let (n, m) = (state_names.len(), action_names.len());
+        assert_eq!(rows.len(), n * m, "transition table has the wrong size");
+        if rows.iter().all(|r| r.len() == 1 && r[0].1 == S::one()) {
+            let next = rows.iter().map(|r| r[0].0).collect();
+            return Self::deterministic(state_names, action_names, gamma, next, reward);
+        }
+        let mut offsets = Vec::with_capacity(rows.len() + 1);
+        let mut succ = Vec::new();
+        let mut prob = Vec::new();
+        offsets.push(0);
+        for row in rows {
+            for (t, p) in row {
+                succ.push(t);
+                prob.push(p);
+            }
+            offsets.push(succ.len());
+        }
+        TabularMdp {
+            n_states: n,
+            n_actions: m,
+            state_names,
+            action_names,
+            gamma,
+            offsets: Some(offsets),
+            succ,
+            prob,
+            reward,
+        }
+    }
+
+    /// Whether every transition is a point mass (the hypothesis of Theorem 1).
+    pub fn is_deterministic(&self) -> bool {
+        self.offsets.is_none()
+    }
+
+    #[inline]
+    pub fn sa(&self, s: usize, a: usize) -> usize {
+        s * self.n_actions + a
+    }
+
+    /// The support of `P(·|s,a)`.
+    #[inline]
+    pub fn support(&self, s: usize, a: usize) -> &[u32] {
+        let k = self.sa(s, a);
+        match &self.offsets {
+            None => &self.succ[k..k + 1],
+            Some(off) => &self.succ[off[k]..off[k + 1]],
+        }
+    }
+
+    /// `(s', P(s'|s,a))` for the support of `P(·|s,a)`.
+    pub fn transitions(&self, s: usize, a: usize) -> Vec<(usize, S)> {
+        let k = self.sa(s, a);
+        match &self.offsets {
+            None => vec![(self.succ[k] as usize, S::one())],
+            Some(off) => (off[k]..off[k + 1])
+                .map(|i| (self.succ[i] as usize, self.prob[i].clone()))
+                .collect(),
+        }
+    }
+
+    /// `M(s,a)` of a deterministic MDP.
+    #[inline]
+    pub fn next(&self, s: usize, a: usize) -> Option<usize> {
+        match &self.offsets {
+            None => Some(self.succ[self.sa(s, a)] as usize),
+            Some(_) => None,
+        }
+    }
+
+    /// Number of stored transitions (the size of the table the checks are linear in).
+    pub fn n_transitions(&self) -> usize {
+        self.succ.len()
+    }
+
+    /// The same MDP with its states renamed: state `s` becomes `perm[s]`.
+    pub fn permute_states(&self, perm: &[usize]) -> Self {
+        let (n, m) = (self.n_states, self.n_actions);
+        let mut names = vec![String::new(); n];
+        for s in 0..n {
+            names[perm[s]] = self.state_names[s].clone();
+        }
+        let mut rows: Vec<Vec<(u32, S)>> = vec![Vec::new(); n * m];
+        let mut reward = self.reward.as_ref().map(|_| vec![S::zero(); n * m]);
+        for s in 0..n {
+            for a in 0..m {
+                let mut row: Vec<(u32, S)> = self
+                    .transitions(s, a)
+                    .into_iter()
+                    .map(|(t, p)| (perm[t] as u32, p))
+                    .collect();
+                row.sort_by_key(|x| x.0);
+                rows[perm[s] * m + a] = row;
+                if let (Some(r), Some(old)) = (reward.as_mut(), self.reward.as_ref()) {
+                    r[perm[s] * m + a] = old[s * m + a].clone();
+                }
+            }
+        }
+        Self::stochastic(names, self.action_names.clone(), self.gamma.clone(), rows, reward)
+    }
+}
+
+/// One dataset tuple `(s, a, r, s')`.
+#[derive(Clone, Debug, Serialize)]
+pub struct Sample<S: Scalar> {
+    pub s: usize,
+    pub a: usize,
+    #[serde(serialize_with = "crate::num::ser")]
+    pub r: S,
+    pub next: usize,
+}
+
+/// What "s ∈ D" means (the paper does not say): the states occurring as first components of
+/// dataset tuples, or those and the successors `s'` as well.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DatasetStates {
+    #[default]
+    First,
+    FirstAndNext,
+}
+
+impl DatasetStates {
+    pub fn parse(s: &str) -> Option<DatasetStates> {
+        match s {
+            "first" => Some(DatasetStates::First),
+            "first_and_next" | "first-and-next" | "all" => Some(DatasetStates::FirstAndNext),
+            _ => None,
+        }
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            DatasetStates::First => "first",
+            DatasetStates::FirstAndNext => "first_and_next",
+        }
+    }
+}
+
+/// The set of states "in D" under a reading, sorted, without duplicates.
+pub fn dataset_states<S: Scalar>(
+    n_states: usize,
+    data: &[Sample<S>],
+    reading: DatasetStates,
+) -> Vec<usize> {
+    let mut mark = vec![false; n_states];
+    for x in data {
+        mark[x.s] = true;
+        if reading == DatasetStates::FirstAndNext {
+            mark[x.next] = true;
+        }
+    }
+    (0..n_states).filter(|&s| mark[s]).collect()
+}
+
+/// A stochastic policy `π(a|s)`, dense and row-major.
+#[derive(Clone, Debug)]
+pub struct Policy<S> {
+    pub n_actions: usize,
+    pub probs: Vec<S>,
+}
+
+impl<S: Scalar> Policy<S> {
+    #[inline]
+    pub fn prob(&self, s: usize, a: usize) -> &S {
+        &self.probs[s * self.n_actions + a]
+    }
+    /// `a ∈ supp π(·|s)` (the paper's "â ∈ π").
+    #[inline]
+    pub fn in_support(&self, s: usize, a: usize) -> bool {
+        *self.prob(s, a) > S::zero()
+    }
+    pub fn support(&self, s: usize) -> impl Iterator<Item = usize> + '_ {
+        (0..self.n_actions).filter(move |&a| self.in_support(s, a))
+    }
+    /// The deterministic policy choosing `actions[s]`.
+    pub fn deterministic(n_actions: usize, actions: &[usize]) -> Self {
+        let mut probs = vec![S::zero(); actions.len() * n_actions];
+        for (s, &a) in actions.iter().enumerate() {
+            probs[s * n_actions + a] = S::one();
+        }
+        Policy { n_actions, probs }
+    }
+}
+
+/// Where ζ(s,a) came from.
+#[derive(Clone, Debug, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum ZetaSource {
+    /// Given as a table in the fixture.
+    Explicit,
+    /// The exact Bellman gap `|(T f − T̂ f)(s,a)|` of Eq. 4.
+    BellmanGap { backup: String, reward: String, unvisited: String },
+}
+
+/// Everything a check needs: the MDP, D, π, ζ and the threshold `c`.
+#[derive(Clone, Debug)]
+pub struct Instance<S: Scalar> {
+    pub name: String,
+    pub description: String,
+    pub mdp: TabularMdp<S>,
+    pub dataset: Vec<Sample<S>>,
+    pub policy: Policy<S>,
+    /// ζ(s,a), row-major.
+    pub zeta: Vec<S>,
+    pub zeta_source: ZetaSource,
+    pub threshold: Option<S>,
+    pub horizon: Option<usize>,
+    pub dataset_states: DatasetStates,
+}
+
+impl<S: Scalar> Instance<S> {
+    /// `ζ(s,π) = Σ_a π(a|s) ζ(s,a)` for every state (Definition 1's `ζ_f(s,π)`).
+    pub fn zeta_pi(&self) -> Vec<S> {
+        zeta_pi(&self.policy, &self.zeta, self.mdp.n_states)
+    }
+
+    /// The same instance with states renamed by `perm` (for invariance properties).
+    pub fn permute_states(&self, perm: &[usize]) -> Self {
+        let (n, m) = (self.mdp.n_states, self.mdp.n_actions);
+        let mut probs = vec![S::zero(); n * m];
+        let mut zeta = vec![S::zero(); n * m];
+        for s in 0..n {
+            for a in 0..m {
+                probs[perm[s] * m + a] = self.policy.probs[s * m + a].clone();
+                zeta[perm[s] * m + a] = self.zeta[s * m + a].clone();
+            }
+        }
+        Instance {
+            name: self.name.clone(),
+            description: self.description.clone(),
+            mdp: self.mdp.permute_states(perm),
+            dataset: self
+                .dataset
+                .iter()
+                .map(|x| Sample { s: perm[x.s], a: x.a, r: x.r.clone(), next: perm[x.next] })
+                .collect(),
+            policy: Policy { n_actions: m, probs },
+            zeta,
+            zeta_source: self.zeta_source.clone(),
+            threshold: self.threshold.clone(),
+            horizon: self.horizon,
+            dataset_states: self.dataset_states,
+        }
+    }
+}
+
+/// `ζ(s,π) = Σ_a π(a|s) ζ(s,a)`.
+pub fn zeta_pi<S: Scalar>(policy: &Policy<S>, zeta: &[S], n_states: usize) -> Vec<S> {
+    let m = policy.n_actions;
+    (0..n_states)
+        .map(|s| {
+            let mut acc = S::zero();
+            for a in 0..m {
+                let p = &policy.probs[s * m + a];
+                if *p > S::zero() {
+                    acc += &(p.clone() * zeta[s * m + a].clone());
+                }
+            }
+            acc
+        })
+        .collect()
+}

@@ -1,0 +1,250 @@
+//! Lemma 2 (Eq. 29–32): for any policy π and pair `(s₀,a₀)`,
+//! `Risk(π)|_{s₀,a₀} = sup_T E_π[ζ_T/ζ₀] = sup_T E_π[(Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] + ζ₀)/(ζ₀γ^T)]`,
+//! with `ζ_t = ζ(s_t,a_t)` along `s₀ a₀ s₁ a₁ …`, `a_t ∼ π(·|s_t)` for `t ≥ 1`.
+//!
+//! The identity is telescoping: on every path, `Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] + ζ₀ = γ^T ζ_T`.
+//! The checker enumerates every trajectory prefix up to the horizon, checks the path identity on
+//! each, and the two expectations for every `T` (both computed independently, exactly in rational
+//! mode). It is undefined where `ζ₀ = 0`, or `γ = 0` and `T ≥ 1`: those terms are skipped and
+//! counted. The supremum over all `T ≥ 0` is replaced by the maximum over `T ≤ H`.
+
+use crate::mdp::{Policy, TabularMdp};
+use crate::num::{Scalar, Tri};
+use serde::Serialize;
+
+/// A prefix where the identity fails (only possible beyond the tolerance in f64 mode).
+#[derive(Clone, Debug, Serialize)]
+#[serde(bound = "")]
+pub struct Lemma2Failure<S: Scalar> {
+    pub s0: usize,
+    pub a0: usize,
+    pub length: usize,
+    /// `Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] + ζ₀` (path) or the expected ratio (expectation).
+    #[serde(serialize_with = "crate::num::ser")]
+    pub lhs: S,
+    #[serde(serialize_with = "crate::num::ser")]
+    pub rhs: S,
+    /// `"path"` or `"expectation"`.
+    pub kind: &'static str,
+}
+
+/// The bounded recoverability risk of one starting pair.
+#[derive(Clone, Debug, Serialize)]
+#[serde(bound = "")]
+pub struct PairRisk<S: Scalar> {
+    pub s0: usize,
+    pub a0: usize,
+    /// `max_{T ≤ H} E[ζ_T/ζ₀]` (`None` when `ζ₀ = 0`).
+    #[serde(serialize_with = "crate::num::ser_opt")]
+    pub risk: Option<S>,
+    pub argmax_t: Option<usize>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+#[serde(bound = "")]
+pub struct Lemma2Verdict<S: Scalar> {
+    pub holds: Tri,
+    pub horizon_requested: usize,
+    /// The largest `T` for which every prefix was enumerated.
+    pub horizon_checked: usize,
+    /// Whether every starting pair was enumerated to `horizon_checked`.
+    pub complete: bool,
+    pub pairs_checked: usize,
+    pub prefixes_checked: usize,
+    pub path_identities_checked: usize,
+    pub expectation_identities_checked: usize,
+    /// Expectation terms skipped because they are undefined (`ζ₀ = 0`, or `γ = 0` with `T ≥ 1`).
+    pub undefined_terms: usize,
+    pub failures: Vec<Lemma2Failure<S>>,
+    /// Per pair (first 1000), the bounded risk.
+    pub risks: Vec<PairRisk<S>>,
+}
+
+/// Largest horizon `≤ h` whose total prefix count stays within `budget`, and that count.
+fn affordable_horizon<S: Scalar>(
+    mdp: &TabularMdp<S>,
+    policy: &Policy<S>,
+    d_states: &[usize],
+    h: usize,
+    budget: usize,
+) -> usize {
+    let (n, m) = (mdp.n_states, mdp.n_actions);
+    let supp: Vec<f64> = (0..n).map(|s| policy.support(s).count() as f64).collect();
+    let mut y = vec![0f64; n];
+    for &s in d_states {
+        y[s] = 1.0;
+    }
+    let mut total = d_states.len() as f64 * m as f64;
+    if total > budget as f64 {
+        return 0;
+    }
+    for t in 1..=h {
+        let mut next = vec![0f64; n];
+        for s in 0..n {
+            if y[s] == 0.0 {
+                continue;
+            }
+            for a in 0..m {
+                if t > 1 && !policy.in_support(s, a) {
+                    continue;
+                }
+                for &u in mdp.support(s, a) {
+                    next[u as usize] += y[s];
+                }
+            }
+        }
+        let level: f64 = (0..n).map(|s| next[s] * supp[s]).sum();
+        total += level;
+        if total > budget as f64 {
+            return t - 1;
+        }
+        y = next;
+    }
+    h
+}
+
+struct Walk<'a, S: Scalar> {
+    mdp: &'a TabularMdp<S>,
+    policy: &'a Policy<S>,
+    zeta: &'a [S],
+    tol: f64,
+    horizon: usize,
+    gpow: Vec<S>,
+    zeta0: S,
+    s0: usize,
+    a0: usize,
+    /// Per `T`: `E[ζ_T]` and `E[telescoped sum + ζ₀]`.
+    e_zeta: Vec<S>,
+    e_tel: Vec<S>,
+    prefixes: usize,
+    paths_checked: usize,
+    failures: Vec<Lemma2Failure<S>>,
+    ok: Tri,
+}
+
+impl<S: Scalar> Walk<'_, S> {
+    /// At a prefix ending with `(s_t, a_t)`: `prob` its probability, `tel` the telescoped sum.
+    fn visit(&mut self, t: usize, s: usize, a: usize, prob: S, tel: S) {
+        let m = self.mdp.n_actions;
+        let z = self.zeta[s * m + a].clone();
+        self.prefixes += 1;
+        // Path identity: Σ_{t'<t}[γ^{t'+1}ζ_{t'+1} − γ^{t'}ζ_{t'}] + ζ₀ = γ^t ζ_t.
+        let lhs = tel.clone() + self.zeta0.clone();
+        let rhs = self.gpow[t].clone() * z.clone();
+        let v = lhs.eq_tol(&rhs, self.tol);
+        self.paths_checked += 1;
+        if v != Tri::True && self.failures.len() < 20 {
+            self.failures.push(Lemma2Failure { s0: self.s0, a0: self.a0, length: t, lhs: lhs.clone(), rhs, kind: "path" });
+        }
+        self.ok = self.ok.and(v);
+        self.e_zeta[t] += &(prob.clone() * z.clone());
+        self.e_tel[t] += &(prob.clone() * lhs);
+        if t == self.horizon {
+            return;
+        }
+        for (u, p) in self.mdp.transitions(s, a) {
+            for b in 0..m {
+                let pb = self.policy.prob(u, b);
+                if *pb <= S::zero() {
+                    continue;
+                }
+                let zu = self.zeta[u * m + b].clone();
+                let step = self.gpow[t + 1].clone() * zu - self.gpow[t].clone() * z.clone();
+                let q = prob.clone() * p.clone() * pb.clone();
+                self.visit(t + 1, u, b, q, tel.clone() + step);
+            }
+        }
+    }
+}
+
+/// Lemma 2 on every trajectory prefix of length `≤ horizon` from every `(s₀, a₀)`, `s₀ ∈ D`.
+pub fn check_lemma2<S: Scalar>(
+    mdp: &TabularMdp<S>,
+    policy: &Policy<S>,
+    zeta: &[S],
+    d_states: &[usize],
+    horizon: usize,
+    path_budget: usize,
+    tol: f64,
+) -> Lemma2Verdict<S> {
+    let m = mdp.n_actions;
+    let h = affordable_horizon(mdp, policy, d_states, horizon, path_budget);
+    let gpow: Vec<S> = (0..=h + 1).map(|k| mdp.gamma.powi(k)).collect();
+    let mut out = Lemma2Verdict {
+        holds: Tri::True,
+        horizon_requested: horizon,
+        horizon_checked: h,
+        complete: true,
+        pairs_checked: 0,
+        prefixes_checked: 0,
+        path_identities_checked: 0,
+        expectation_identities_checked: 0,
+        undefined_terms: 0,
+        failures: Vec::new(),
+        risks: Vec::new(),
+    };
+    'outer: for &s0 in d_states {
+        for a0 in 0..m {
+            if out.prefixes_checked >= path_budget {
+                out.complete = false;
+                break 'outer;
+            }
+            let zeta0 = zeta[s0 * m + a0].clone();
+            let mut w = Walk {
+                mdp,
+                policy,
+                zeta,
+                tol,
+                horizon: h,
+                gpow: gpow.clone(),
+                zeta0: zeta0.clone(),
+                s0,
+                a0,
+                e_zeta: vec![S::zero(); h + 1],
+                e_tel: vec![S::zero(); h + 1],
+                prefixes: 0,
+                paths_checked: 0,
+                failures: Vec::new(),
+                ok: Tri::True,
+            };
+            w.visit(0, s0, a0, S::one(), S::zero());
+            out.pairs_checked += 1;
+            out.prefixes_checked += w.prefixes;
+            out.path_identities_checked += w.paths_checked;
+            out.holds = out.holds.and(w.ok);
+            out.failures.extend(w.failures);
+            // Expectations: E[(Σ + ζ₀)/(ζ₀γ^T)] against E[ζ_T/ζ₀].
+            let mut risk: Option<(S, usize)> = None;
+            for t in 0..=h {
+                let denom = zeta0.clone() * gpow[t].clone();
+                if zeta0 <= S::zero() || denom <= S::zero() {
+                    out.undefined_terms += 1;
+                    continue;
+                }
+                let lhs = w.e_tel[t].clone() / denom;
+                let rhs = w.e_zeta[t].clone() / zeta0.clone();
+                let v = lhs.eq_tol(&rhs, tol);
+                out.expectation_identities_checked += 1;
+                if v != Tri::True && out.failures.len() < 40 {
+                    out.failures.push(Lemma2Failure { s0, a0, length: t, lhs, rhs: rhs.clone(), kind: "expectation" });
+                }
+                out.holds = out.holds.and(v);
+                if risk.as_ref().is_none_or(|(r, _)| rhs > *r) {
+                    risk = Some((rhs, t));
+                }
+            }
+            if out.risks.len() < 1000 {
+                out.risks.push(PairRisk {
+                    s0,
+                    a0,
+                    argmax_t: risk.as_ref().map(|r| r.1),
+                    risk: risk.map(|r| r.0),
+                });
+            }
+        }
+    }
+    if out.pairs_checked == 0 {
+        out.holds = Tri::Unknown;
+    }
+    out
+}
