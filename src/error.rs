@@ -14,10 +14,18 @@ pub enum Error {
     },
     /// The JSON is not well formed or a field has the wrong type.
     #[error("{file}: {path}: {msg}")]
-    Parse { file: String, path: String, msg: String },
+    Parse {
+        file: String,
+        path: String,
+        msg: String,
+    },
     /// The fixture is well formed JSON but violates the format's rules.
     #[error("{file}: {path}: {msg}")]
-    Invalid { file: String, path: String, msg: String },
+    Invalid {
+        file: String,
+        path: String,
+        msg: String,
+    },
     /// A command-line value is out of range.
     #[error("{0}")]
     Usage(String),
@@ -28,7 +36,11 @@ pub enum Error {
 
 impl Error {
     pub fn invalid(file: &str, path: impl Into<String>, msg: impl Into<String>) -> Error {
-        Error::Invalid { file: file.to_string(), path: path.into(), msg: msg.into() }
+        Error::Invalid {
+            file: file.to_string(),
+            path: path.into(),
+            msg: msg.into(),
+        }
     }
 }
 

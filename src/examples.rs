@@ -3,14 +3,35 @@
 
 /// `(name, fixture text)`; the first is the default of `luc check`.
 pub const TEACH: &[(&str, &str)] = &[
-    ("figure1-lyapunov", include_str!("../fixtures/teach/figure1-lyapunov.json")),
-    ("figure1-myopic", include_str!("../fixtures/teach/figure1-myopic.json")),
+    (
+        "figure1-lyapunov",
+        include_str!("../fixtures/teach/figure1-lyapunov.json"),
+    ),
+    (
+        "figure1-myopic",
+        include_str!("../fixtures/teach/figure1-myopic.json"),
+    ),
     ("thm1-gap", include_str!("../fixtures/teach/thm1-gap.json")),
-    ("stochastic-support", include_str!("../fixtures/teach/stochastic-support.json")),
-    ("no-reliable-policy", include_str!("../fixtures/teach/no-reliable-policy.json")),
-    ("vacuous-region", include_str!("../fixtures/teach/vacuous-region.json")),
-    ("prop3-escape", include_str!("../fixtures/teach/prop3-escape.json")),
-    ("bellman-gap", include_str!("../fixtures/teach/bellman-gap.json")),
+    (
+        "stochastic-support",
+        include_str!("../fixtures/teach/stochastic-support.json"),
+    ),
+    (
+        "no-reliable-policy",
+        include_str!("../fixtures/teach/no-reliable-policy.json"),
+    ),
+    (
+        "vacuous-region",
+        include_str!("../fixtures/teach/vacuous-region.json"),
+    ),
+    (
+        "prop3-escape",
+        include_str!("../fixtures/teach/prop3-escape.json"),
+    ),
+    (
+        "bellman-gap",
+        include_str!("../fixtures/teach/bellman-gap.json"),
+    ),
 ];
 
 /// The default example of `luc check`.
@@ -28,7 +49,11 @@ pub fn list() -> Vec<(&'static str, String)> {
         .map(|(n, t)| {
             let d = serde_json::from_str::<serde_json::Value>(t)
                 .ok()
-                .and_then(|v| v.get("description").and_then(|d| d.as_str()).map(str::to_string))
+                .and_then(|v| {
+                    v.get("description")
+                        .and_then(|d| d.as_str())
+                        .map(str::to_string)
+                })
                 .unwrap_or_default();
             (*n, d)
         })

@@ -18,6 +18,9 @@
 //!
 //! Checkers are generic over [`num::Scalar`]: rational fixtures are decided exactly.
 
+// State/action indices are the mathematics here: `for s in 0..n` reads like the paper.
+#![allow(clippy::needless_range_loop)]
+
 pub mod certificate;
 pub mod error;
 pub mod examples;

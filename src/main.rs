@@ -1,7 +1,7 @@
 //! The `luc` command line: a thin layer over the library.
 
 use clap::{Parser, Subcommand, ValueEnum};
-use luc::certificate::{Report, certify, markdown};
+use luc::certificate::{OutputFormat, Report, certify, render};
 use luc::mdp::fixture::{self, AnyInstance, parse_cli_number};
 use luc::mdp::{DatasetStates, Instance};
 use luc::num::Scalar;
@@ -11,7 +11,11 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "luc", version, about = "Lyapunov Uncertainty Control: check the paper's definitions and claims on finite MDPs")]
+#[command(
+    name = "luc",
+    version,
+    about = "Lyapunov Uncertainty Control: check the paper's definitions and claims on finite MDPs"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -88,7 +92,15 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
             }
             Ok(0)
         }
-        Command::Check { fixture, format, threshold, tolerance, dataset_states, horizon, output } => {
+        Command::Check {
+            fixture,
+            format,
+            threshold,
+            tolerance,
+            dataset_states,
+            horizon,
+            output,
+        } => {
             if !(tolerance.is_finite() && tolerance >= 0.0) {
                 anyhow::bail!("--tolerance: {tolerance} must be a finite number ≥ 0");
             }
@@ -101,7 +113,10 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
             let opts = Opts {
                 format,
                 threshold,
-                settings: Settings { tolerance, ..Settings::default() },
+                settings: Settings {
+                    tolerance,
+                    ..Settings::default()
+                },
                 dataset_states: dataset_states.map(|r| match r {
                     Reading::First => DatasetStates::First,
                     Reading::FirstAndNext => DatasetStates::FirstAndNext,
@@ -152,10 +167,14 @@ fn check<S: Scalar>(mut inst: Instance<S>, o: &Opts) -> anyhow::Result<u8> {
         inst.horizon = Some(h);
     }
     let report: Report<S> = certify(&inst, &o.settings)?;
-    let text = match o.format {
-        Format::Json => serde_json::to_string_pretty(&report.certificate)? + "\n",
-        Format::Md => markdown::render(&inst, &report),
-    };
+    let text = render(
+        &inst,
+        &report,
+        match o.format {
+            Format::Json => OutputFormat::Json,
+            Format::Md => OutputFormat::Markdown,
+        },
+    );
     match &o.output {
         Some(p) => write_atomic(p, text.as_bytes())?,
         None => {
@@ -169,8 +188,14 @@ fn check<S: Scalar>(mut inst: Instance<S>, o: &Opts) -> anyhow::Result<u8> {
 
 /// Writes through a temporary file in the same directory and renames it into place.
 fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("certificate");
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or("certificate");
     let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
     let res = (|| -> std::io::Result<()> {
         let mut f = std::fs::File::create(&tmp)?;

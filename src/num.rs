@@ -43,6 +43,7 @@ impl Tri {
             _ => Tri::Unknown,
         }
     }
+    #[allow(clippy::should_implement_trait)]
     pub fn not(self) -> Tri {
         match self {
             Tri::True => Tri::False,
@@ -202,7 +203,11 @@ impl Scalar for f64 {
     }
     fn show(&self) -> String {
         let s = format!("{self}");
-        if s.len() > 12 { format!("{self:.6e}") } else { s }
+        if s.len() > 12 {
+            format!("{self:.6e}")
+        } else {
+            s
+        }
     }
     fn leq(&self, other: &f64, tol: f64) -> Tri {
         if self == other || *self <= *other - tol {
@@ -248,7 +253,10 @@ pub fn ser<S: Scalar, Se: serde::Serializer>(v: &S, s: Se) -> Result<Se::Ok, Se:
 }
 
 /// Serialises an optional scalar.
-pub fn ser_opt<S: Scalar, Se: serde::Serializer>(v: &Option<S>, s: Se) -> Result<Se::Ok, Se::Error> {
+pub fn ser_opt<S: Scalar, Se: serde::Serializer>(
+    v: &Option<S>,
+    s: Se,
+) -> Result<Se::Ok, Se::Error> {
     serde::Serialize::serialize(&v.as_ref().map(|x| x.to_json()), s)
 }
 

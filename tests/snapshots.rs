@@ -1,1 +1,92 @@
+//! insta snapshots of the Markdown and JSON certificate of every teaching and counterexample
+//! fixture. A new fixture without a reviewed snapshot fails under CI (insta refuses to write
+//! snapshots when `CI` is set).
 
+use luc::certificate::{OutputFormat, certify_any};
+use luc::mdp::fixture;
+use luc::theory::Settings;
+use std::path::Path;
+
+fn fixtures_in(dir: &str) -> Vec<std::path::PathBuf> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join(dir);
+    let mut v: Vec<_> = std::fs::read_dir(&root)
+        .unwrap_or_else(|e| panic!("{}: {e}", root.display()))
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .collect();
+    v.sort();
+    v
+}
+
+fn snapshot_dir(dir: &str) {
+    let files = fixtures_in(dir);
+    assert!(!files.is_empty(), "no fixtures in {dir}");
+    for path in files {
+        let stem = path.file_stem().unwrap().to_string_lossy().to_string();
+        let inst = fixture::load(&path).unwrap_or_else(|e| panic!("{e}"));
+        let settings = Settings::default();
+        let (md, code) = certify_any(&inst, &settings, OutputFormat::Markdown).unwrap();
+        let (json, code2) = certify_any(&inst, &settings, OutputFormat::Json).unwrap();
+        assert_eq!(code, code2);
+        let prefix = dir.replace('/', "-");
+        insta::assert_snapshot!(format!("{prefix}-{stem}.md"), md);
+        insta::assert_snapshot!(format!("{prefix}-{stem}.json"), json);
+    }
+}
+
+#[test]
+fn teaching_fixtures() {
+    snapshot_dir("fixtures/teach");
+}
+
+#[test]
+fn counterexample_fixtures() {
+    snapshot_dir("fixtures/counterexamples");
+}
+
+/// The verdicts each teaching example exists to show (the pages in `theory/` explain them).
+#[test]
+fn teaching_verdicts() {
+    use luc::mdp::fixture::AnyInstance;
+    let expect: &[(&str, Option<bool>, Option<bool>, &[&str])] = &[
+        ("figure1-lyapunov", Some(true), Some(true), &[]),
+        ("figure1-myopic", Some(false), Some(false), &["prop3.bound"]),
+        (
+            "thm1-gap",
+            Some(false),
+            Some(true),
+            &["thm1.literal", "prop3.bound"],
+        ),
+        ("stochastic-support", Some(false), Some(false), &[]),
+        (
+            "no-reliable-policy",
+            Some(false),
+            Some(false),
+            &["prop1.existence"],
+        ),
+        ("vacuous-region", Some(true), Some(false), &[]),
+        (
+            "prop3-escape",
+            Some(false),
+            Some(true),
+            &["thm1.literal", "prop3.bound"],
+        ),
+        ("bellman-gap", Some(true), Some(true), &[]),
+    ];
+    for (name, reliable, lyapunov, cex) in expect {
+        let text = luc::examples::get(name).unwrap();
+        let inst = fixture::parse(text, name, name).unwrap();
+        let AnyInstance::Exact(i) = inst else {
+            panic!("{name} should be exact")
+        };
+        let r = luc::certificate::certify(&i, &Settings::default()).unwrap();
+        let s = &r.certificate.summary;
+        assert_eq!(s.reliable, *reliable, "{name}: reliable");
+        assert_eq!(s.lyapunov, *lyapunov, "{name}: lyapunov");
+        assert_eq!(
+            s.counterexamples,
+            cex.iter().map(|x| x.to_string()).collect::<Vec<_>>(),
+            "{name}"
+        );
+    }
+}

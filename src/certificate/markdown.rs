@@ -13,7 +13,11 @@ fn list(names: &[String], v: &[usize]) -> String {
     if v.is_empty() {
         return "∅".into();
     }
-    let mut s: Vec<String> = v.iter().take(LIST_MAX).map(|&i| format!("`{}`", names[i])).collect();
+    let mut s: Vec<String> = v
+        .iter()
+        .take(LIST_MAX)
+        .map(|&i| format!("`{}`", names[i]))
+        .collect();
     if v.len() > LIST_MAX {
         s.push(format!("… and {} more", v.len() - LIST_MAX));
     }
@@ -54,7 +58,13 @@ fn trajectory<S: Scalar>(inst: &Instance<S>, t: &Trajectory<S>, c: &S) -> String
     let _ = writeln!(out, "| t | state | ζ(s_t,π) | in G (≤ c = {}) |", c.show());
     let _ = writeln!(out, "|---|---|---|---|");
     for (i, (&s, z)) in t.states.iter().zip(&t.zeta_pi).enumerate() {
-        let _ = writeln!(out, "| {i} | `{}` | {} | {} |", sn[s], z.show(), tri(z.leq(c, 0.0)));
+        let _ = writeln!(
+            out,
+            "| {i} | `{}` | {} | {} |",
+            sn[s],
+            z.show(),
+            tri(z.leq(c, 0.0))
+        );
     }
     out
 }
@@ -77,7 +87,11 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
         m.states,
         m.actions,
         m.transitions,
-        if m.deterministic { "deterministic" } else { "stochastic" },
+        if m.deterministic {
+            "deterministic"
+        } else {
+            "stochastic"
+        },
         inst.mdp.gamma.show(),
         c.show(),
         m.dataset_size,
@@ -110,7 +124,12 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
         let _ = writeln!(
             o,
             "\n**This instance is a counterexample to: {}.**",
-            cert.summary.counterexamples.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", ")
+            cert.summary
+                .counterexamples
+                .iter()
+                .map(|s| format!("`{s}`"))
+                .collect::<Vec<_>>()
+                .join(", ")
         );
     }
     let _ = writeln!(o, "\n## Verdicts\n");
@@ -130,45 +149,90 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
     let _ = writeln!(o, "### Def. 1 — reliable region\n");
     let _ = writeln!(o, "G = {}", list(sn, &r.region.inside));
     if !r.region.undecided.is_empty() {
-        let _ = writeln!(o, "\nWithin tolerance of c (undecided): {}", list(sn, &r.region.undecided));
+        let _ = writeln!(
+            o,
+            "\nWithin tolerance of c (undecided): {}",
+            list(sn, &r.region.undecided)
+        );
     }
     if m.states <= LIST_MAX {
         let _ = writeln!(o, "\n| state | ζ(s,π) | in G |\n|---|---|---|");
         for s in 0..m.states {
-            let _ = writeln!(o, "| `{}` | {} | {} |", sn[s], r.region.zeta_pi[s].show(), tri(r.region.member[s]));
+            let _ = writeln!(
+                o,
+                "| `{}` | {} | {} |",
+                sn[s],
+                r.region.zeta_pi[s].show(),
+                tri(r.region.member[s])
+            );
         }
     }
 
     let _ = writeln!(o, "\n### Def. 2 — reliable policy: {}\n", tri(r.def2.holds));
-    let _ = writeln!(o, "Starts D ∩ G = {}; reachable from them: {}.", list(sn, &r.def2.starts), list(sn, &r.def2.reachable));
+    let _ = writeln!(
+        o,
+        "Starts D ∩ G = {}; reachable from them: {}.",
+        list(sn, &r.def2.starts),
+        list(sn, &r.def2.reachable)
+    );
     if let Some(t) = &r.def2.exit {
         let _ = writeln!(o, "\nA shortest trajectory from D ∩ G out of G:\n");
         o.push_str(&trajectory(inst, t, &c));
     } else if let Some(t) = &r.def2.undecided_exit {
-        let _ = writeln!(o, "\nA shortest trajectory to a state within tolerance of c:\n");
+        let _ = writeln!(
+            o,
+            "\nA shortest trajectory to a state within tolerance of c:\n"
+        );
         o.push_str(&trajectory(inst, t, &c));
     }
 
-    let _ = writeln!(o, "\n### Def. 3 — Lyapunov policy: {}\n", tri(r.def3.lyapunov));
+    let _ = writeln!(
+        o,
+        "\n### Def. 3 — Lyapunov policy: {}\n",
+        tri(r.def3.lyapunov)
+    );
     let _ = writeln!(o, "Condition (1), ζ(s,π) ≤ c on D: {}.", tri(r.def3.cond1));
     if !r.def3.cond1_violations.is_empty() {
         let _ = writeln!(o, "\n| state | ζ(s,π) | ζ(s,π) − c |\n|---|---|---|");
         for v in r.def3.cond1_violations.iter().take(LIST_MAX) {
-            let _ = writeln!(o, "| `{}` | {} | {} |", sn[v.state], v.zeta_pi.show(), v.margin.show());
+            let _ = writeln!(
+                o,
+                "| `{}` | {} | {} |",
+                sn[v.state],
+                v.zeta_pi.show(),
+                v.margin.show()
+            );
         }
     }
-    let _ = writeln!(o, "\nCondition (2), ζ(M(s,â),π) ≤ ζ(s,π) on D ({} reading): {}.", r.def3.reading, tri(r.def3.cond2));
+    let _ = writeln!(
+        o,
+        "\nCondition (2), ζ(M(s,â),π) ≤ ζ(s,π) on D ({} reading): {}.",
+        r.def3.reading,
+        tri(r.def3.cond2)
+    );
     if !r.def3.cond2_violations.is_empty() {
-        let _ = writeln!(o, "\n| s | â | M(s,â) | ζ(M(s,â),π) | ζ(s,π) | margin |\n|---|---|---|---|---|---|");
+        let _ = writeln!(
+            o,
+            "\n| s | â | M(s,â) | ζ(M(s,â),π) | ζ(s,π) | margin |\n|---|---|---|---|---|---|"
+        );
         for v in r.def3.cond2_violations.iter().take(LIST_MAX) {
             let _ = writeln!(
                 o,
                 "| `{}` | `{}` | `{}` | {} | {} | {} |",
-                sn[v.state], an[v.action], sn[v.successor], v.zeta_next.show(), v.zeta_here.show(), v.margin.show()
+                sn[v.state],
+                an[v.action],
+                sn[v.successor],
+                v.zeta_next.show(),
+                v.zeta_here.show(),
+                v.margin.show()
             );
         }
         if r.def3.cond2_violations.len() > LIST_MAX {
-            let _ = writeln!(o, "\n… and {} more.", r.def3.cond2_violations.len() - LIST_MAX);
+            let _ = writeln!(
+                o,
+                "\n… and {} more.",
+                r.def3.cond2_violations.len() - LIST_MAX
+            );
         }
     }
 
@@ -177,7 +241,12 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
     if !lit.applicable {
         let _ = writeln!(o, "Not applicable: the MDP is stochastic.");
     } else {
-        let _ = writeln!(o, "Hypothesis (π Lyapunov): {}; conclusion (π reliable): {}.", tri(lit.hypothesis), tri(lit.conclusion));
+        let _ = writeln!(
+            o,
+            "Hypothesis (π Lyapunov): {}; conclusion (π reliable): {}.",
+            tri(lit.hypothesis),
+            tri(lit.conclusion)
+        );
         if lit.counterexample {
             let _ = writeln!(
                 o,
@@ -201,12 +270,20 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
         let _ = writeln!(
             o,
             "\nFirst closed-loop increase: `{}` --{}--> `{}`, ζ {} → {}.",
-            sn[v.state], an[v.action], sn[v.successor], v.zeta_here.show(), v.zeta_next.show()
+            sn[v.state],
+            an[v.action],
+            sn[v.successor],
+            v.zeta_here.show(),
+            v.zeta_next.show()
         );
     }
 
     let l2 = &r.lemma2;
-    let _ = writeln!(o, "\n### Lemma 2 — telescoping identity: {}\n", tri(l2.holds));
+    let _ = writeln!(
+        o,
+        "\n### Lemma 2 — telescoping identity: {}\n",
+        tri(l2.holds)
+    );
     let _ = writeln!(
         o,
         "{} starting pairs, {} prefixes up to length {} (requested {}){}; {} path identities and {} expectation identities checked, {} undefined terms (ζ₀ = 0 or γ^T = 0) skipped.",
@@ -214,13 +291,26 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
         l2.prefixes_checked,
         l2.horizon_checked,
         l2.horizon_requested,
-        if l2.complete { "" } else { ", stopped at the path budget" },
+        if l2.complete {
+            ""
+        } else {
+            ", stopped at the path budget"
+        },
         l2.path_identities_checked,
         l2.expectation_identities_checked,
         l2.undefined_terms
     );
     for f in l2.failures.iter().take(5) {
-        let _ = writeln!(o, "\n- fails ({}) from (`{}`, `{}`) at T = {}: {} ≠ {}", f.kind, sn[f.s0], an[f.a0], f.length, f.lhs.show(), f.rhs.show());
+        let _ = writeln!(
+            o,
+            "\n- fails ({}) from (`{}`, `{}`) at T = {}: {} ≠ {}",
+            f.kind,
+            sn[f.s0],
+            an[f.a0],
+            f.length,
+            f.lhs.show(),
+            f.rhs.show()
+        );
     }
 
     let p3 = &r.prop3;
@@ -232,16 +322,27 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
             o,
             "Hypothesis E_d ζ(s₀,π) ≤ c: {} (mean {}). Bound for every s ∈ D, T ≤ {}: {}. Step (a) identity: {}. Bound where the reach stays in D: {}. max_D δ = {}{}.",
             tri(p3.hypothesis),
-            p3.mean_zeta_on_d.as_ref().map(|v| v.show()).unwrap_or_default(),
+            p3.mean_zeta_on_d
+                .as_ref()
+                .map(|v| v.show())
+                .unwrap_or_default(),
             p3.horizon,
             tri(p3.bound),
             tri(p3.identity),
             tri(p3.closed_variant),
-            p3.max_delta_on_d.as_ref().map(|v| v.show()).unwrap_or_default(),
-            p3.argmax_delta.map(|s| format!(" at `{}`", sn[s])).unwrap_or_default()
+            p3.max_delta_on_d
+                .as_ref()
+                .map(|v| v.show())
+                .unwrap_or_default(),
+            p3.argmax_delta
+                .map(|s| format!(" at `{}`", sn[s]))
+                .unwrap_or_default()
         );
         if !p3.failures.is_empty() {
-            let _ = writeln!(o, "\n| s₀ | T | E Σ (lhs) | bound (rhs) | reach in D | escape state |\n|---|---|---|---|---|---|");
+            let _ = writeln!(
+                o,
+                "\n| s₀ | T | E Σ (lhs) | bound (rhs) | reach in D | escape state |\n|---|---|---|---|---|---|"
+            );
             for f in p3.failures.iter().take(LIST_MAX) {
                 let _ = writeln!(
                     o,
@@ -259,14 +360,35 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
 
     let p1 = &r.prop1;
     let _ = writeln!(o, "\n### Prop. 1 — existence of a reliable policy\n");
-    let _ = writeln!(o, "Largest invariant low-uncertainty set W = {}.", list(sn, &p1.invariant));
-    let _ = writeln!(o, "A reliable policy exists: {}.", tri(p1.implication.conclusion));
+    let _ = writeln!(
+        o,
+        "Largest invariant low-uncertainty set W = {}.",
+        list(sn, &p1.invariant)
+    );
+    let _ = writeln!(
+        o,
+        "A reliable policy exists: {}.",
+        tri(p1.implication.conclusion)
+    );
     if let Some(w) = &p1.witness {
         if m.states <= LIST_MAX {
-            let acts: Vec<String> = w.iter().enumerate().map(|(s, &a)| format!("{} ↦ {}", sn[s], an[a])).collect();
-            let _ = writeln!(o, "Witness (replayed through Def. 2: {}): {}.", tri(p1.witness_reliable), acts.join(", "));
+            let acts: Vec<String> = w
+                .iter()
+                .enumerate()
+                .map(|(s, &a)| format!("{} ↦ {}", sn[s], an[a]))
+                .collect();
+            let _ = writeln!(
+                o,
+                "Witness (replayed through Def. 2: {}): {}.",
+                tri(p1.witness_reliable),
+                acts.join(", ")
+            );
         } else {
-            let _ = writeln!(o, "Witness replayed through Def. 2: {}.", tri(p1.witness_reliable));
+            let _ = writeln!(
+                o,
+                "Witness replayed through Def. 2: {}.",
+                tri(p1.witness_reliable)
+            );
         }
     }
     for b in p1.blocking.iter().take(5) {
@@ -280,7 +402,11 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
             o,
             "\n- `{}` ∈ D has ζ(s,a) ≤ c for every action ({}), so it is in G_f(π) for every π, yet every action leads out of W: {}.",
             sn[b.state],
-            b.zeta.iter().map(|z| z.show()).collect::<Vec<_>>().join(", "),
+            b.zeta
+                .iter()
+                .map(|z| z.show())
+                .collect::<Vec<_>>()
+                .join(", "),
             why.join("; ")
         );
     }
@@ -289,8 +415,15 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
         let _ = writeln!(
             o,
             "\nCoverage hypothesis (an optimal action seen at every s ∈ D): {}{}. The proof sketch's claim \"π* is reliable\": {}.",
-            if cov.uncovered_states.is_empty() { "holds".to_string() } else { format!("fails at {}", list(sn, &cov.uncovered_states)) },
-            cov.c_star.as_ref().map(|c| format!(", C* = {}", c.show())).unwrap_or_default(),
+            if cov.uncovered_states.is_empty() {
+                "holds".to_string()
+            } else {
+                format!("fails at {}", list(sn, &cov.uncovered_states))
+            },
+            cov.c_star
+                .as_ref()
+                .map(|c| format!(", C* = {}", c.show()))
+                .unwrap_or_default(),
             tri(cov.pi_star_reliable)
         );
     } else if let Some(reason) = &cov.reason {

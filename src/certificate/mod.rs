@@ -24,9 +24,9 @@ use crate::theory::region::{Region, reliable_region};
 use crate::theory::reliable::{Def2Verdict, check_reliable};
 use crate::theory::thm1::{LiteralVerdict, ReachableVerdict, literal, reachable};
 use crate::theory::{Settings, Trajectory};
+use indexmap::IndexMap;
 use serde::Serialize;
 use serde_json::{Value, json};
-use indexmap::IndexMap;
 
 pub const FORMAT: &str = "luc-certificate/1";
 
@@ -131,8 +131,15 @@ fn to_value<T: Serialize>(v: &T) -> Value {
 
 /// Replays a Def. 2 counterexample: it must start in `D ∩ G`, follow the support of π and P, and
 /// end outside `G`. A certificate never reports a trajectory that fails this.
-pub fn replay_exit<S: Scalar>(inst: &Instance<S>, g: &Region<S>, d: &[usize], t: &Trajectory<S>) -> bool {
-    let (Some(&first), Some(&last)) = (t.states.first(), t.states.last()) else { return false };
+pub fn replay_exit<S: Scalar>(
+    inst: &Instance<S>,
+    g: &Region<S>,
+    d: &[usize],
+    t: &Trajectory<S>,
+) -> bool {
+    let (Some(&first), Some(&last)) = (t.states.first(), t.states.last()) else {
+        return false;
+    };
     if d.binary_search(&first).is_err() || !g.surely_in(first) || g.member[last] != Tri::False {
         return false;
     }
@@ -156,22 +163,42 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
     let zp = inst.zeta_pi();
     let g = reliable_region(zp.clone(), c.clone(), tol);
     let def2 = check_reliable(mdp, &inst.policy, &g, &d, settings.per_start_limit);
-    if let Some(t) = &def2.exit {
-        if !replay_exit(inst, &g, &d, t) {
-            return Err(Error::Unsupported("internal: a Def. 2 counterexample failed its replay".into()));
-        }
+    if let Some(t) = &def2.exit
+        && !replay_exit(inst, &g, &d, t)
+    {
+        return Err(Error::Unsupported(
+            "internal: a Def. 2 counterexample failed its replay".into(),
+        ));
     }
     let def3 = check_lyapunov(mdp, &inst.policy, &zp, &c, &d, tol);
     let thm1 = literal(mdp, &def3, &def2, &d);
     let thm1_r = reachable(mdp, &inst.policy, &zp, &def2, &d, tol);
     let horizon = inst.horizon.unwrap_or(settings.horizon);
-    let lemma2 = check_lemma2(mdp, &inst.policy, &inst.zeta, &d, horizon, settings.path_budget, tol);
+    let lemma2 = check_lemma2(
+        mdp,
+        &inst.policy,
+        &inst.zeta,
+        &d,
+        horizon,
+        settings.path_budget,
+        tol,
+    );
     let mut weights = std::collections::BTreeMap::new();
     for x in &inst.dataset {
         *weights.entry(x.s).or_insert(0u64) += 1;
     }
     let weights: Vec<(usize, u64)> = weights.into_iter().collect();
-    let prop3 = check_prop3(mdp, &inst.policy, &zp, &c, &d, &weights, horizon, settings.work_budget, tol);
+    let prop3 = check_prop3(
+        mdp,
+        &inst.policy,
+        &zp,
+        &c,
+        &d,
+        &weights,
+        horizon,
+        settings.work_budget,
+        tol,
+    );
     let prop1 = check_prop1(mdp, &inst.zeta, &c, &inst.dataset, &d, tol);
 
     let mut claims: IndexMap<String, Claim> = IndexMap::new();
@@ -181,7 +208,11 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
         Claim::new(
             "G_f(π) = { s : ζ_f(s,π) ≤ c }, ζ_f(s,π) = E_{a∼π(·|s)} ζ_f(s,a)",
             "Eq. 2",
-            if g.undecided.is_empty() { Tri::True } else { Tri::Unknown },
+            if g.undecided.is_empty() {
+                Tri::True
+            } else {
+                Tri::Unknown
+            },
             json!({
                 "threshold": c.to_json(),
                 "inside": g.inside, "outside": g.outside, "undecided": g.undecided,
@@ -200,20 +231,37 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
     );
     claims.insert(
         "def3.cond1".into(),
-        Claim::new("∀ s ∈ D: ζ_f(s,π) ≤ c", reading_d.clone(), def3.cond1, json!({ "violations": to_value(&def3.cond1_violations) })),
+        Claim::new(
+            "∀ s ∈ D: ζ_f(s,π) ≤ c",
+            reading_d.clone(),
+            def3.cond1,
+            json!({ "violations": to_value(&def3.cond1_violations) }),
+        ),
     );
     claims.insert(
         "def3.cond2".into(),
         Claim::new(
             "∀ s ∈ D: max_{â ∈ supp π(·|s)} ζ_f(M(s,â),π) ≤ ζ_f(s,π)",
-            format!("{reading_d}; M read as: {}", if def3.reading == "support" { "every successor in supp P(·|s,â) (stochastic MDP)" } else { "the deterministic transition" }),
+            format!(
+                "{reading_d}; M read as: {}",
+                if def3.reading == "support" {
+                    "every successor in supp P(·|s,â) (stochastic MDP)"
+                } else {
+                    "the deterministic transition"
+                }
+            ),
             def3.cond2,
             json!({ "violations": to_value(&def3.cond2_violations) }),
         ),
     );
     claims.insert(
         "def3.lyapunov".into(),
-        Claim::new("π is a Lyapunov policy: Def. 3 (1) ∧ (2)", reading_d.clone(), def3.lyapunov, json!({ "cond1": def3.cond1, "cond2": def3.cond2 })),
+        Claim::new(
+            "π is a Lyapunov policy: Def. 3 (1) ∧ (2)",
+            reading_d.clone(),
+            def3.lyapunov,
+            json!({ "cond1": def3.cond1, "cond2": def3.cond2 }),
+        ),
     );
     let mut lit = Claim::new(
         "In a deterministic MDP, a Lyapunov policy (Def. 3) is reliable (Def. 2)",
@@ -236,7 +284,10 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
     claims.insert("thm1.reachable".into(), var);
     let mut l2 = Claim::new(
         "Risk(π)|_{s₀,a₀} = sup_T E[ζ_T/ζ₀] = sup_T E[(Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] + ζ₀)/(ζ₀γ^T)]",
-        format!("every prefix of length ≤ {} from every (s₀ ∈ D, a₀); ζ_t = ζ(s_t,a_t)", lemma2.horizon_checked),
+        format!(
+            "every prefix of length ≤ {} from every (s₀ ∈ D, a₀); ζ_t = ζ(s_t,a_t)",
+            lemma2.horizon_checked
+        ),
         lemma2.holds,
         to_value(&lemma2),
     );
@@ -249,13 +300,19 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
     let p3_holds = prop3.hypothesis.implies(prop3.bound);
     let mut p3c = Claim::new(
         "If E_{d(s₀)} ζ(s₀,π) ≤ c then ∀ s ∈ D, T: E Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] ≤ (1−γ^T)/(1−γ)·max_{s∈D}(γ E ζ(s',π) − ζ(s,π))",
-        format!("Eq. 78–81 for the given π (Π = {{π}}), every s ∈ D and T ≤ {horizon}; ζ_t = ζ(s_t,π); {reading_d}"),
+        format!(
+            "Eq. 78–81 for the given π (Π = {{π}}), every s ∈ D and T ≤ {horizon}; ζ_t = ζ(s_t,π); {reading_d}"
+        ),
         p3_holds,
         to_value(&prop3),
     );
     p3c.counterexample = prop3.hypothesis.is_true() && prop3.bound.is_false();
     if p3.is_false() {
-        p3c = p3c.status(if d.is_empty() { "not_applicable" } else { "not_checked" });
+        p3c = p3c.status(if d.is_empty() {
+            "not_applicable"
+        } else {
+            "not_checked"
+        });
     }
     claims.insert("prop3.bound".into(), p3c);
     let mut p1 = Claim::new(
@@ -265,18 +322,33 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
         to_value(&prop1),
     );
     p1.counterexample = prop1.implication.counterexample;
+    if !prop1.coverage.computed && !prop1.implication.conclusion.is_true() {
+        // Without π* the hypothesis cannot be evaluated; the evidence still says whether a
+        // reliable policy exists.
+        p1 = p1.status("not_applicable");
+    }
     claims.insert("prop1.existence".into(), p1);
 
-    let counterexamples: Vec<String> =
-        claims.iter().filter(|(_, c)| c.counterexample).map(|(k, _)| k.clone()).collect();
-    let exit_code = if def2.holds.is_true() && def3.lyapunov.is_true() { 0 } else { 1 };
+    let counterexamples: Vec<String> = claims
+        .iter()
+        .filter(|(_, c)| c.counterexample)
+        .map(|(k, _)| k.clone())
+        .collect();
+    let exit_code = if def2.holds.is_true() && def3.lyapunov.is_true() {
+        0
+    } else {
+        1
+    };
     let certificate = Certificate {
         format: FORMAT,
         fixture: inst.name.clone(),
         description: inst.description.clone(),
         mode: S::MODE,
         tolerance: if S::EXACT { None } else { Some(tol) },
-        settings: Settings { horizon, ..settings.clone() },
+        settings: Settings {
+            horizon,
+            ..settings.clone()
+        },
         model: ModelInfo {
             states: mdp.n_states,
             actions: mdp.n_actions,
@@ -310,4 +382,41 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
         prop1,
         certificate,
     })
+}
+
+/// Output formats of a certificate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OutputFormat {
+    Markdown,
+    Json,
+}
+
+/// Renders a report in a format (JSON is pretty-printed, with a final newline).
+pub fn render<S: Scalar>(inst: &Instance<S>, report: &Report<S>, format: OutputFormat) -> String {
+    match format {
+        OutputFormat::Markdown => markdown::render(inst, report),
+        OutputFormat::Json => {
+            serde_json::to_string_pretty(&report.certificate)
+                .unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+                + "\n"
+        }
+    }
+}
+
+/// Certifies a fixture in whichever arithmetic it was read in; returns the rendered text and the
+/// exit code (`0` reliable and Lyapunov, `1` otherwise).
+pub fn certify_any(
+    inst: &crate::mdp::fixture::AnyInstance,
+    settings: &Settings,
+    format: OutputFormat,
+) -> Result<(String, i32)> {
+    use crate::mdp::fixture::AnyInstance;
+    match inst {
+        AnyInstance::Exact(i) => {
+            certify(i, settings).map(|r| (render(i, &r, format), r.certificate.summary.exit_code))
+        }
+        AnyInstance::Float(i) => {
+            certify(i, settings).map(|r| (render(i, &r, format), r.certificate.summary.exit_code))
+        }
+    }
 }

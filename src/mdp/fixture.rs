@@ -9,8 +9,8 @@ use super::{DatasetStates, Instance, Policy, Sample, TabularMdp, ZetaSource};
 use crate::error::{Error, Result};
 use crate::num::{Num, Rational, Scalar, fmt_rational, parse_rational};
 use crate::uncertainty;
-use serde::de::{self, Deserializer, Visitor};
 use serde::Deserialize;
+use serde::de::{self, Deserializer, Visitor};
 use std::fmt;
 use std::path::Path;
 
@@ -45,7 +45,9 @@ impl<'de> Deserialize<'de> for RawNum {
             fn visit_str<E: de::Error>(self, v: &str) -> std::result::Result<RawNum, E> {
                 let low = v.trim().to_ascii_lowercase();
                 if ["nan", "inf", "+inf", "-inf", "infinity", "-infinity"].contains(&low.as_str()) {
-                    return Ok(RawNum(Err(format!("`{v}`: NaN and infinities are not allowed"))));
+                    return Ok(RawNum(Err(format!(
+                        "`{v}`: NaN and infinities are not allowed"
+                    ))));
                 }
                 Ok(RawNum(Num::parse_str(v)))
             }
@@ -121,7 +123,9 @@ impl<'de> Deserialize<'de> for RawUnvisited {
         let v = serde_json::Value::deserialize(d)?;
         match &v {
             serde_json::Value::String(s) if s == "zero_model" => Ok(RawUnvisited::ZeroModel),
-            _ => RawNum::deserialize(v).map(RawUnvisited::Value).map_err(de::Error::custom),
+            _ => RawNum::deserialize(v)
+                .map(RawUnvisited::Value)
+                .map_err(de::Error::custom),
         }
     }
 }
@@ -169,9 +173,15 @@ impl AnyInstance {
 
 /// Reads and validates a fixture file. `file` in errors is the path as given.
 pub fn load(path: &Path) -> Result<AnyInstance> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| Error::Io { path: path.to_path_buf(), source: e })?;
-    let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("fixture").to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| Error::Io {
+        path: path.to_path_buf(),
+        source: e,
+    })?;
+    let stem = path
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("fixture")
+        .to_string();
     parse(&text, &path.display().to_string(), &stem)
 }
 
@@ -204,7 +214,9 @@ pub fn parse_raw(text: &str, file: &str) -> Result<RawFixture> {
         }
         Err(e) => {
             // A wrong format tag is the more useful message even if other fields are off.
-            if let Ok(serde_json::Value::Object(map)) = serde_json::from_str::<serde_json::Value>(text) {
+            if let Ok(serde_json::Value::Object(map)) =
+                serde_json::from_str::<serde_json::Value>(text)
+            {
                 match map.get("format") {
                     Some(serde_json::Value::String(f)) if f != FORMAT => {
                         return Err(Error::invalid(
@@ -213,7 +225,13 @@ pub fn parse_raw(text: &str, file: &str) -> Result<RawFixture> {
                             format!("unknown format `{f}` (expected `{FORMAT}`)"),
                         ));
                     }
-                    None => return Err(Error::invalid(file, "format", "missing field (expected `luc-mdp/1`)")),
+                    None => {
+                        return Err(Error::invalid(
+                            file,
+                            "format",
+                            "missing field (expected `luc-mdp/1`)",
+                        ));
+                    }
                     _ => {}
                 }
             }
@@ -233,7 +251,13 @@ fn has_float(raw: &RawFixture) -> bool {
     let f = |n: &RawNum| matches!(n.0, Ok(Num::Float(_)));
     let rows = |m: &Option<Vec<Vec<RawNum>>>| m.iter().flatten().flatten().any(f);
     f(&raw.gamma)
-        || raw.transitions.iter().flatten().flatten().flatten().any(|(_, p)| f(p))
+        || raw
+            .transitions
+            .iter()
+            .flatten()
+            .flatten()
+            .flatten()
+            .any(|(_, p)| f(p))
         || rows(&raw.reward)
         || raw.dataset.iter().any(|t| f(&t.2))
         || rows(&raw.zeta)
@@ -281,7 +305,10 @@ impl Ctx<'_> {
                 if (*i as usize) < names.len() && *i <= u32::MAX as u64 {
                     Ok(*i as usize)
                 } else {
-                    Err(self.err(path, format!("{what} index {i} out of range (there are {})", names.len())))
+                    Err(self.err(
+                        path,
+                        format!("{what} index {i} out of range (there are {})", names.len()),
+                    ))
                 }
             }
             Ref::Name(n) => names
@@ -310,7 +337,10 @@ fn labels(l: &Labels, prefix: &str, ctx: &Ctx, field: &str) -> Result<Vec<String
         let mut seen = std::collections::HashMap::new();
         for (i, n) in v.iter().enumerate() {
             if let Some(j) = seen.insert(n.as_str(), i) {
-                return Err(ctx.err(format!("{field}[{i}]"), format!("duplicate name `{n}` (also at {field}[{j}])")));
+                return Err(ctx.err(
+                    format!("{field}[{i}]"),
+                    format!("duplicate name `{n}` (also at {field}[{j}])"),
+                ));
             }
         }
     }
@@ -319,7 +349,10 @@ fn labels(l: &Labels, prefix: &str, ctx: &Ctx, field: &str) -> Result<Vec<String
 
 fn check_len<T>(v: &[T], n: usize, path: &str, what: &str, ctx: &Ctx) -> Result<()> {
     if v.len() != n {
-        return Err(ctx.err(path, format!("has {} entries, expected {n} ({what})", v.len())));
+        return Err(ctx.err(
+            path,
+            format!("has {} entries, expected {n} ({what})", v.len()),
+        ));
     }
     Ok(())
 }
@@ -350,7 +383,11 @@ fn table<S: Scalar>(
 }
 
 fn check_sums_to_one<S: Scalar>(sum: &S, path: &str, ctx: &Ctx, what: &str) -> Result<()> {
-    let ok = if S::EXACT { *sum == S::one() } else { (sum.as_f64() - 1.0).abs() <= 1e-9 };
+    let ok = if S::EXACT {
+        *sum == S::one()
+    } else {
+        (sum.as_f64() - 1.0).abs() <= 1e-9
+    };
     if !ok {
         return Err(ctx.err(path, format!("{what} sum to {}", sum.show())));
     }
@@ -373,9 +410,17 @@ pub fn build<S: Scalar>(raw: RawFixture, file: &str, default_name: &str) -> Resu
 
     let mdp = match (&raw.next, &raw.transitions) {
         (Some(_), Some(_)) => {
-            return Err(ctx.err("transitions", "give either `next` (deterministic) or `transitions`, not both"));
+            return Err(ctx.err(
+                "transitions",
+                "give either `next` (deterministic) or `transitions`, not both",
+            ));
         }
-        (None, None) => return Err(ctx.err("next", "missing: give `next` (deterministic M) or `transitions`")),
+        (None, None) => {
+            return Err(ctx.err(
+                "next",
+                "missing: give `next` (deterministic M) or `transitions`",
+            ));
+        }
         (Some(next), None) => {
             check_len(next, n, "next", "one row per state", &ctx)?;
             let mut tab = Vec::with_capacity(n * m);
@@ -386,14 +431,24 @@ pub fn build<S: Scalar>(raw: RawFixture, file: &str, default_name: &str) -> Resu
                     tab.push(ctx.resolve(r, &states, &format!("next[{s}][{a}]"), "state")? as u32);
                 }
             }
-            let reward = raw.reward.as_ref().map(|r| table(r, n, m, "reward", &ctx, None)).transpose()?;
+            let reward = raw
+                .reward
+                .as_ref()
+                .map(|r| table(r, n, m, "reward", &ctx, None))
+                .transpose()?;
             TabularMdp::deterministic(states.clone(), actions.clone(), gamma.clone(), tab, reward)
         }
         (None, Some(tr)) => {
             check_len(tr, n, "transitions", "one row per state", &ctx)?;
             let mut rows = Vec::with_capacity(n * m);
             for (s, row) in tr.iter().enumerate() {
-                check_len(row, m, &format!("transitions[{s}]"), "one distribution per action", &ctx)?;
+                check_len(
+                    row,
+                    m,
+                    &format!("transitions[{s}]"),
+                    "one distribution per action",
+                    &ctx,
+                )?;
                 for (a, dist) in row.iter().enumerate() {
                     let p = format!("transitions[{s}][{a}]");
                     if dist.is_empty() {
@@ -418,7 +473,11 @@ pub fn build<S: Scalar>(raw: RawFixture, file: &str, default_name: &str) -> Resu
                     rows.push(acc);
                 }
             }
-            let reward = raw.reward.as_ref().map(|r| table(r, n, m, "reward", &ctx, None)).transpose()?;
+            let reward = raw
+                .reward
+                .as_ref()
+                .map(|r| table(r, n, m, "reward", &ctx, None))
+                .transpose()?;
             TabularMdp::stochastic(states.clone(), actions.clone(), gamma.clone(), rows, reward)
         }
     };
@@ -442,7 +501,10 @@ pub fn build<S: Scalar>(raw: RawFixture, file: &str, default_name: &str) -> Resu
         } else if !mdp.support(s, a).contains(&(s2 as u32)) {
             return Err(ctx.err(
                 format!("dataset[{i}][3]"),
-                format!("successor `{}` has probability 0 under P(·|{}, {})", states[s2], states[s], actions[a]),
+                format!(
+                    "successor `{}` has probability 0 under P(·|{}, {})",
+                    states[s2], states[s], actions[a]
+                ),
             ));
         }
         dataset.push(Sample { s, a, r, next: s2 });
@@ -456,7 +518,10 @@ pub fn build<S: Scalar>(raw: RawFixture, file: &str, default_name: &str) -> Resu
         }
         check_sums_to_one(&sum, &format!("policy[{s}]"), &ctx, "probabilities")?;
     }
-    let policy = Policy { n_actions: m, probs };
+    let policy = Policy {
+        n_actions: m,
+        probs,
+    };
 
     let threshold = match &raw.threshold {
         Some(t) => Some(ctx.num::<S>(t, "threshold")?),
@@ -465,45 +530,82 @@ pub fn build<S: Scalar>(raw: RawFixture, file: &str, default_name: &str) -> Resu
     let dataset_states = match &raw.dataset_states {
         None => DatasetStates::First,
         Some(d) => DatasetStates::parse(d).ok_or_else(|| {
-            ctx.err("dataset_states", format!("unknown reading `{d}` (expected `first` or `first_and_next`)"))
+            ctx.err(
+                "dataset_states",
+                format!("unknown reading `{d}` (expected `first` or `first_and_next`)"),
+            )
         })?,
     };
     let horizon = match raw.horizon {
-        Some(h) if h > 64 => return Err(ctx.err("horizon", format!("{h} is larger than the maximum 64"))),
+        Some(h) if h > 64 => {
+            return Err(ctx.err("horizon", format!("{h} is larger than the maximum 64")));
+        }
         h => h.map(|h| h as usize),
     };
 
     let (zeta, zeta_source) = match (&raw.zeta, &raw.uncertainty) {
-        (Some(_), Some(_)) => return Err(ctx.err("uncertainty", "give either `zeta` or `uncertainty`, not both")),
-        (None, None) => return Err(ctx.err("zeta", "missing: give `zeta` (a table) or `uncertainty`")),
-        (Some(z), None) => (table::<S>(z, n, m, "zeta", &ctx, Some("ζ"))?, ZetaSource::Explicit),
+        (Some(_), Some(_)) => {
+            return Err(ctx.err(
+                "uncertainty",
+                "give either `zeta` or `uncertainty`, not both",
+            ));
+        }
+        (None, None) => {
+            return Err(ctx.err("zeta", "missing: give `zeta` (a table) or `uncertainty`"));
+        }
+        (Some(z), None) => (
+            table::<S>(z, n, m, "zeta", &ctx, Some("ζ"))?,
+            ZetaSource::Explicit,
+        ),
         (None, Some(u)) => {
             if u.kind != "bellman_gap" {
-                return Err(ctx.err("uncertainty.kind", format!("unknown kind `{}` (expected `bellman_gap`)", u.kind)));
+                return Err(ctx.err(
+                    "uncertainty.kind",
+                    format!("unknown kind `{}` (expected `bellman_gap`)", u.kind),
+                ));
             }
             let f = table::<S>(&u.f, n, m, "uncertainty.f", &ctx, None)?;
             let backup = match u.backup.as_deref().unwrap_or("policy") {
                 "policy" => uncertainty::Backup::Policy,
                 "max" => uncertainty::Backup::Max,
-                other => return Err(ctx.err("uncertainty.backup", format!("unknown backup `{other}` (expected `policy` or `max`)"))),
+                other => {
+                    return Err(ctx.err(
+                        "uncertainty.backup",
+                        format!("unknown backup `{other}` (expected `policy` or `max`)"),
+                    ));
+                }
             };
             let reward = match u.reward.as_deref().unwrap_or("known") {
                 "known" => uncertainty::RewardModel::Known,
                 "empirical" => {
                     if mdp.reward.is_none() {
-                        return Err(ctx.err("uncertainty.reward", "`empirical` needs the true `reward` table"));
+                        return Err(ctx.err(
+                            "uncertainty.reward",
+                            "`empirical` needs the true `reward` table",
+                        ));
                     }
                     uncertainty::RewardModel::Empirical
                 }
-                other => return Err(ctx.err("uncertainty.reward", format!("unknown reward model `{other}` (expected `known` or `empirical`)"))),
-            };
-            let unvisited = match &u.unvisited {
-                None | Some(RawUnvisited::ZeroModel) => uncertainty::Unvisited::ZeroModel,
-                Some(RawUnvisited::Value(v)) => {
-                    uncertainty::Unvisited::Value(ctx.nonneg::<S>(v, "uncertainty.unvisited", "ζ")?)
+                other => {
+                    return Err(ctx.err(
+                        "uncertainty.reward",
+                        format!("unknown reward model `{other}` (expected `known` or `empirical`)"),
+                    ));
                 }
             };
-            let spec = uncertainty::BellmanGap { f, backup, reward, unvisited };
+            let unvisited =
+                match &u.unvisited {
+                    None | Some(RawUnvisited::ZeroModel) => uncertainty::Unvisited::ZeroModel,
+                    Some(RawUnvisited::Value(v)) => uncertainty::Unvisited::Value(
+                        ctx.nonneg::<S>(v, "uncertainty.unvisited", "ζ")?,
+                    ),
+                };
+            let spec = uncertainty::BellmanGap {
+                f,
+                backup,
+                reward,
+                unvisited,
+            };
             let z = uncertainty::bellman_gap(&mdp, &dataset, &policy, &spec);
             (z, spec.source())
         }
@@ -529,7 +631,11 @@ pub fn to_json(inst: &Instance<Rational>) -> serde_json::Value {
     let (n, m) = (inst.mdp.n_states, inst.mdp.n_actions);
     let q = |r: &Rational| Value::String(fmt_rational(r));
     let rows = |v: &[Rational]| -> Value {
-        Value::Array((0..n).map(|s| Value::Array((0..m).map(|a| q(&v[s * m + a])).collect())).collect())
+        Value::Array(
+            (0..n)
+                .map(|s| Value::Array((0..m).map(|a| q(&v[s * m + a])).collect()))
+                .collect(),
+        )
     };
     let mut o = serde_json::Map::new();
     o.insert("format".into(), json!(FORMAT));
@@ -539,8 +645,9 @@ pub fn to_json(inst: &Instance<Rational>) -> serde_json::Value {
     o.insert("states".into(), json!(inst.mdp.state_names));
     o.insert("actions".into(), json!(inst.mdp.action_names));
     if inst.mdp.is_deterministic() {
-        let next: Vec<Vec<usize>> =
-            (0..n).map(|s| (0..m).map(|a| inst.mdp.next(s, a).unwrap_or(0)).collect()).collect();
+        let next: Vec<Vec<usize>> = (0..n)
+            .map(|s| (0..m).map(|a| inst.mdp.next(s, a).unwrap_or(0)).collect())
+            .collect();
         o.insert("next".into(), json!(next));
     } else {
         let tr: Vec<Vec<Value>> = (0..n)
@@ -548,7 +655,11 @@ pub fn to_json(inst: &Instance<Rational>) -> serde_json::Value {
                 (0..m)
                     .map(|a| {
                         Value::Array(
-                            inst.mdp.transitions(s, a).iter().map(|(t, p)| json!([t, q(p)])).collect(),
+                            inst.mdp
+                                .transitions(s, a)
+                                .iter()
+                                .map(|(t, p)| json!([t, q(p)]))
+                                .collect(),
                         )
                     })
                     .collect()
@@ -561,7 +672,12 @@ pub fn to_json(inst: &Instance<Rational>) -> serde_json::Value {
     }
     o.insert(
         "dataset".into(),
-        Value::Array(inst.dataset.iter().map(|x| json!([x.s, x.a, q(&x.r), x.next])).collect()),
+        Value::Array(
+            inst.dataset
+                .iter()
+                .map(|x| json!([x.s, x.a, q(&x.r), x.next]))
+                .collect(),
+        ),
     );
     o.insert("zeta".into(), rows(&inst.zeta));
     o.insert("policy".into(), rows(&inst.policy.probs));
@@ -580,7 +696,9 @@ pub fn to_json(inst: &Instance<Rational>) -> serde_json::Value {
 /// Parses a CLI number (`"3/4"`, `"0.5"`, `"2"`) into the instance's arithmetic.
 pub fn parse_cli_number<S: Scalar>(s: &str, what: &str) -> Result<S> {
     if S::EXACT {
-        parse_rational(s).map(|r| S::from_num(&Num::Exact(r))).map_err(|e| Error::Usage(format!("{what}: {e}")))
+        parse_rational(s)
+            .map(|r| S::from_num(&Num::Exact(r)))
+            .map_err(|e| Error::Usage(format!("{what}: {e}")))
     } else {
         let v: f64 = match parse_rational(s) {
             Ok(r) => crate::num::rational_to_f64(&r),

@@ -160,7 +160,13 @@ impl<S: Scalar> TabularMdp<S> {
                 }
             }
         }
-        Self::stochastic(names, self.action_names.clone(), self.gamma.clone(), rows, reward)
+        Self::stochastic(
+            names,
+            self.action_names.clone(),
+            self.gamma.clone(),
+            rows,
+            reward,
+        )
     }
 }
 
@@ -253,7 +259,11 @@ pub enum ZetaSource {
     /// Given as a table in the fixture.
     Explicit,
     /// The exact Bellman gap `|(T f − T̂ f)(s,a)|` of Eq. 4.
-    BellmanGap { backup: String, reward: String, unvisited: String },
+    BellmanGap {
+        backup: String,
+        reward: String,
+        unvisited: String,
+    },
 }
 
 /// Everything a check needs: the MDP, D, π, ζ and the threshold `c`.
@@ -296,9 +306,17 @@ impl<S: Scalar> Instance<S> {
             dataset: self
                 .dataset
                 .iter()
-                .map(|x| Sample { s: perm[x.s], a: x.a, r: x.r.clone(), next: perm[x.next] })
+                .map(|x| Sample {
+                    s: perm[x.s],
+                    a: x.a,
+                    r: x.r.clone(),
+                    next: perm[x.next],
+                })
                 .collect(),
-            policy: Policy { n_actions: m, probs },
+            policy: Policy {
+                n_actions: m,
+                probs,
+            },
             zeta,
             zeta_source: self.zeta_source.clone(),
             threshold: self.threshold.clone(),

@@ -134,7 +134,14 @@ impl<S: Scalar> Walk<'_, S> {
         let v = lhs.eq_tol(&rhs, self.tol);
         self.paths_checked += 1;
         if v != Tri::True && self.failures.len() < 20 {
-            self.failures.push(Lemma2Failure { s0: self.s0, a0: self.a0, length: t, lhs: lhs.clone(), rhs, kind: "path" });
+            self.failures.push(Lemma2Failure {
+                s0: self.s0,
+                a0: self.a0,
+                length: t,
+                lhs: lhs.clone(),
+                rhs,
+                kind: "path",
+            });
         }
         self.ok = self.ok.and(v);
         self.e_zeta[t] += &(prob.clone() * z.clone());
@@ -226,7 +233,14 @@ pub fn check_lemma2<S: Scalar>(
                 let v = lhs.eq_tol(&rhs, tol);
                 out.expectation_identities_checked += 1;
                 if v != Tri::True && out.failures.len() < 40 {
-                    out.failures.push(Lemma2Failure { s0, a0, length: t, lhs, rhs: rhs.clone(), kind: "expectation" });
+                    out.failures.push(Lemma2Failure {
+                        s0,
+                        a0,
+                        length: t,
+                        lhs,
+                        rhs: rhs.clone(),
+                        kind: "expectation",
+                    });
                 }
                 out.holds = out.holds.and(v);
                 if risk.as_ref().is_none_or(|(r, _)| rhs > *r) {

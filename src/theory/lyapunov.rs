@@ -118,7 +118,11 @@ pub fn check_lyapunov<S: Scalar>(
         cond1,
         cond2,
         lyapunov: cond1.and(cond2),
-        reading: if mdp.is_deterministic() { "deterministic" } else { "support" },
+        reading: if mdp.is_deterministic() {
+            "deterministic"
+        } else {
+            "support"
+        },
         cond1_violations: v1,
         cond2_violations: v2,
     }

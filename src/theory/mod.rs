@@ -116,5 +116,9 @@ pub(crate) fn path_to<S: Scalar>(
     states.reverse();
     actions.reverse();
     let zeta_pi = states.iter().map(|&s| zeta_pi[s].clone()).collect();
-    Trajectory { states, actions, zeta_pi }
+    Trajectory {
+        states,
+        actions,
+        zeta_pi,
+    }
 }

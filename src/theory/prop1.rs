@@ -79,7 +79,9 @@ pub fn invariant_set<S: Scalar>(
     let (n, m) = (mdp.n_states, mdp.n_actions);
     let good: Vec<Tri> = zeta.iter().map(|z| z.leq(c, tol)).collect();
     let mut alive: Vec<bool> = good.iter().map(|g| g.is_true()).collect();
-    let mut cnt: Vec<usize> = (0..n).map(|s| (0..m).filter(|&a| alive[s * m + a]).count()).collect();
+    let mut cnt: Vec<usize> = (0..n)
+        .map(|s| (0..m).filter(|&a| alive[s * m + a]).count())
+        .collect();
     // Predecessor pairs in CSR form.
     let mut deg = vec![0usize; n + 1];
     for k in 0..n * m {
@@ -137,7 +139,12 @@ pub fn invariant_set<S: Scalar>(
 fn solve<S: Scalar>(mut a: Vec<Vec<S>>, mut b: Vec<S>) -> Option<Vec<S>> {
     let n = b.len();
     for col in 0..n {
-        let piv = (col..n).max_by(|&i, &j| a[i][col].abs().partial_cmp(&a[j][col].abs()).unwrap_or(std::cmp::Ordering::Equal))?;
+        let piv = (col..n).max_by(|&i, &j| {
+            a[i][col]
+                .abs()
+                .partial_cmp(&a[j][col].abs())
+                .unwrap_or(std::cmp::Ordering::Equal)
+        })?;
         if a[piv][col] == S::zero() {
             return None;
         }
@@ -201,7 +208,9 @@ pub fn optimal_q<S: Scalar>(mdp: &TabularMdp<S>, reward: &[S], tol: f64) -> Opti
             let cur = q[s * m + act[s]].clone();
             let mut best = act[s];
             for a in 0..m {
-                if q[s * m + best].leq(&q[s * m + a], tol).is_true() && q[s * m + a].leq(&cur, tol).is_false() {
+                if q[s * m + best].leq(&q[s * m + a], tol).is_true()
+                    && q[s * m + a].leq(&cur, tol).is_false()
+                {
                     best = a;
                 }
             }
@@ -235,12 +244,21 @@ pub fn check_prop1<S: Scalar>(
             continue;
         }
         // Can a policy put s outside G? Needs an action with ζ(s,a) > c.
-        let can_exclude = (0..m).map(|a| good[s * m + a].not()).fold(Tri::False, Tri::or);
+        let can_exclude = (0..m)
+            .map(|a| good[s * m + a].not())
+            .fold(Tri::False, Tri::or);
         if can_exclude.is_false() {
             blocking.push(Blocking {
                 state: s,
                 zeta: (0..m).map(|a| zeta[s * m + a].clone()).collect(),
-                killers: (0..m).map(|a| (killer[s * m + a], rank.get(killer[s * m + a]).copied().unwrap_or(usize::MAX))).collect(),
+                killers: (0..m)
+                    .map(|a| {
+                        (
+                            killer[s * m + a],
+                            rank.get(killer[s * m + a]).copied().unwrap_or(usize::MAX),
+                        )
+                    })
+                    .collect(),
                 rank: rank[s],
             });
         }
@@ -250,9 +268,17 @@ pub fn check_prop1<S: Scalar>(
     let mut witness = vec![0usize; n];
     for s in 0..n {
         witness[s] = if in_w[s] {
-            (0..m).find(|&a| good[s * m + a].is_true() && killer[s * m + a] == usize::MAX).unwrap_or(0)
+            (0..m)
+                .find(|&a| good[s * m + a].is_true() && killer[s * m + a] == usize::MAX)
+                .unwrap_or(0)
         } else {
-            (0..m).fold(0, |b, a| if zeta[s * m + a] > zeta[s * m + b] { a } else { b })
+            (0..m).fold(0, |b, a| {
+                if zeta[s * m + a] > zeta[s * m + b] {
+                    a
+                } else {
+                    b
+                }
+            })
         };
     }
     let witness_reliable = if exists.is_false() {
@@ -263,11 +289,19 @@ pub fn check_prop1<S: Scalar>(
     let invariant: Vec<usize> = (0..n).filter(|&s| in_w[s]).collect();
 
     let coverage = coverage(mdp, zeta, c, data, d_states, tol);
-    let hyp = if coverage.computed { Tri::from_bool(coverage.uncovered_states.is_empty()) } else { Tri::Unknown };
+    let hyp = if coverage.computed {
+        Tri::from_bool(coverage.uncovered_states.is_empty())
+    } else {
+        Tri::Unknown
+    };
     Prop1Verdict {
         implication: Implication::new(true, hyp, exists),
         invariant,
-        witness: if exists.is_false() { None } else { Some(witness) },
+        witness: if exists.is_false() {
+            None
+        } else {
+            Some(witness)
+        },
         witness_reliable,
         blocking,
         coverage,
@@ -275,7 +309,14 @@ pub fn check_prop1<S: Scalar>(
 }
 
 /// Def. 2 for the deterministic policy `actions`.
-fn replay<S: Scalar>(mdp: &TabularMdp<S>, zeta: &[S], c: &S, actions: &[usize], d_states: &[usize], tol: f64) -> Tri {
+fn replay<S: Scalar>(
+    mdp: &TabularMdp<S>,
+    zeta: &[S],
+    c: &S,
+    actions: &[usize],
+    d_states: &[usize],
+    tol: f64,
+) -> Tri {
     let pol: Policy<S> = Policy::deterministic(mdp.n_actions, actions);
     let zp = zeta_pi(&pol, zeta, mdp.n_states);
     let g = reliable_region(zp, c.clone(), tol);
@@ -305,7 +346,11 @@ fn coverage<S: Scalar>(
         return cov;
     };
     let Some(q) = optimal_q(mdp, reward, tol) else {
-        cov.reason = Some(format!("π* is computed for at most {} states in {} mode", if S::EXACT { 40 } else { 400 }, S::MODE));
+        cov.reason = Some(format!(
+            "π* is computed for at most {} states in {} mode",
+            if S::EXACT { 40 } else { 400 },
+            S::MODE
+        ));
         return cov;
     };
     let mut counts = vec![0u64; n * m];
@@ -320,9 +365,15 @@ fn coverage<S: Scalar>(
         for a in 1..m {
             best = S::max_of(best, q[s * m + a].clone());
         }
-        let opt: Vec<usize> = (0..m).filter(|&a| best.leq(&q[s * m + a], tol).is_true()).collect();
+        let opt: Vec<usize> = (0..m)
+            .filter(|&a| best.leq(&q[s * m + a], tol).is_true())
+            .collect();
         let ns: u64 = (0..m).map(|a| counts[s * m + a]).sum();
-        let seen = opt.iter().copied().filter(|&a| counts[s * m + a] > 0).max_by_key(|&a| counts[s * m + a]);
+        let seen = opt
+            .iter()
+            .copied()
+            .filter(|&a| counts[s * m + a] > 0)
+            .max_by_key(|&a| counts[s * m + a]);
         let chosen = seen.unwrap_or(opt[0]);
         if first[s] {
             match seen {
@@ -340,7 +391,11 @@ fn coverage<S: Scalar>(
         cov.pi_star.push(chosen);
     }
     cov.computed = true;
-    cov.c_star = if cov.uncovered_states.is_empty() { c_star } else { None };
+    cov.c_star = if cov.uncovered_states.is_empty() {
+        c_star
+    } else {
+        None
+    };
     cov.pi_star_reliable = replay(mdp, zeta, c, &cov.pi_star, d_states, tol);
     cov
 }

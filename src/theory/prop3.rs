@@ -61,7 +61,11 @@ pub struct Prop3Verdict<S: Scalar> {
 }
 
 /// `δ(s) = γ E_{s'∼P(·|s,π)} ζ(s',π) − ζ(s,π)` for every state.
-pub fn one_step_growth<S: Scalar>(mdp: &TabularMdp<S>, policy: &Policy<S>, zeta_pi: &[S]) -> Vec<S> {
+pub fn one_step_growth<S: Scalar>(
+    mdp: &TabularMdp<S>,
+    policy: &Policy<S>,
+    zeta_pi: &[S],
+) -> Vec<S> {
     (0..mdp.n_states)
         .map(|s| {
             let mut e = S::zero();
@@ -117,7 +121,10 @@ pub fn check_prop3<S: Scalar>(
         out.hypothesis = mean.leq(threshold, tol);
         out.mean_zeta_on_d = Some(mean);
     }
-    let work = d_states.len().saturating_mul(horizon.max(1)).saturating_mul(mdp.n_transitions() + n);
+    let work = d_states
+        .len()
+        .saturating_mul(horizon.max(1))
+        .saturating_mul(mdp.n_transitions() + n);
     if work > work_budget {
         return out;
     }

@@ -38,7 +38,14 @@ impl<S: Scalar> Region<S> {
 /// Definition 1 (Eq. 2): computes `G_f(π)` from `ζ(s,π)` and the threshold `c`.
 pub fn reliable_region<S: Scalar>(zeta_pi: Vec<S>, threshold: S, tol: f64) -> Region<S> {
     let member: Vec<Tri> = zeta_pi.iter().map(|z| z.leq(&threshold, tol)).collect();
-    let pick = |t: Tri| member.iter().enumerate().filter(|(_, m)| **m == t).map(|(s, _)| s).collect();
+    let pick = |t: Tri| {
+        member
+            .iter()
+            .enumerate()
+            .filter(|(_, m)| **m == t)
+            .map(|(s, _)| s)
+            .collect()
+    };
     Region {
         inside: pick(Tri::True),
         outside: pick(Tri::False),

@@ -36,12 +36,23 @@ pub fn check_reliable<S: Scalar>(
     d_states: &[usize],
     per_start_limit: usize,
 ) -> Def2Verdict<S> {
-    let starts_sure: Vec<usize> = d_states.iter().copied().filter(|&s| g.surely_in(s)).collect();
-    let starts: Vec<usize> = d_states.iter().copied().filter(|&s| g.maybe_in(s)).collect();
+    let starts_sure: Vec<usize> = d_states
+        .iter()
+        .copied()
+        .filter(|&s| g.surely_in(s))
+        .collect();
+    let starts: Vec<usize> = d_states
+        .iter()
+        .copied()
+        .filter(|&s| g.maybe_in(s))
+        .collect();
 
     // Falsification: from starts surely in G, a state surely outside.
     let (order, parent, _) = bfs(mdp, policy, &starts_sure);
-    let exit = order.iter().find(|&&s| g.member[s] == Tri::False).map(|&s| path_to(&parent, s, &g.zeta_pi));
+    let exit = order
+        .iter()
+        .find(|&&s| g.member[s] == Tri::False)
+        .map(|&s| path_to(&parent, s, &g.zeta_pi));
 
     // Verification: from every start that may be in G, only states surely inside.
     let (order, parent) = if starts.len() == starts_sure.len() {
@@ -51,7 +62,10 @@ pub fn check_reliable<S: Scalar>(
         (o, p)
     };
     let undecided_exit = if exit.is_none() {
-        order.iter().find(|&&s| g.member[s] != Tri::True).map(|&s| path_to(&parent, s, &g.zeta_pi))
+        order
+            .iter()
+            .find(|&&s| g.member[s] != Tri::True)
+            .map(|&s| path_to(&parent, s, &g.zeta_pi))
     } else {
         None
     };
@@ -79,5 +93,12 @@ pub fn check_reliable<S: Scalar>(
     } else {
         None
     };
-    Def2Verdict { holds, starts, reachable, per_start, exit, undecided_exit }
+    Def2Verdict {
+        holds,
+        starts,
+        reachable,
+        per_start,
+        exit,
+        undecided_exit,
+    }
 }

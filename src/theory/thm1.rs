@@ -31,7 +31,11 @@ pub struct Implication {
 
 impl Implication {
     pub fn new(applicable: bool, hypothesis: Tri, conclusion: Tri) -> Self {
-        let holds = if applicable { hypothesis.implies(conclusion) } else { Tri::Unknown };
+        let holds = if applicable {
+            hypothesis.implies(conclusion)
+        } else {
+            Tri::Unknown
+        };
         Implication {
             applicable,
             hypothesis,
@@ -62,9 +66,18 @@ pub fn literal<S: Scalar>(
     let outside = def2
         .exit
         .as_ref()
-        .map(|t| t.states.iter().copied().filter(|s| d_states.binary_search(s).is_err()).collect())
+        .map(|t| {
+            t.states
+                .iter()
+                .copied()
+                .filter(|s| d_states.binary_search(s).is_err())
+                .collect()
+        })
         .unwrap_or_default();
-    LiteralVerdict { implication: imp, trajectory_states_outside_d: outside }
+    LiteralVerdict {
+        implication: imp,
+        trajectory_states_outside_d: outside,
+    }
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -92,6 +105,13 @@ pub fn reachable<S: Scalar>(
     for &s in &def2.reachable {
         hyp = hyp.and(cond2_at(mdp, policy, zeta_pi, s, tol, &mut violations));
     }
-    let dataset_closed = def2.reachable.iter().all(|s| d_states.binary_search(s).is_ok());
-    ReachableVerdict { implication: Implication::new(true, hyp, def2.holds), violations, dataset_closed }
+    let dataset_closed = def2
+        .reachable
+        .iter()
+        .all(|s| d_states.binary_search(s).is_ok());
+    ReachableVerdict {
+        implication: Implication::new(true, hyp, def2.holds),
+        violations,
+        dataset_closed,
+    }
 }

@@ -165,9 +165,19 @@ mod tests {
             vec![1, 1],
             None,
         );
-        let data = vec![Sample { s: 0, a: 0, r: q("0"), next: 1 }];
+        let data = vec![Sample {
+            s: 0,
+            a: 0,
+            r: q("0"),
+            next: 1,
+        }];
         let pol = Policy::deterministic(1, &[0, 0]);
-        let spec = BellmanGap { f: vec![q("1"), q("3")], backup: Backup::Policy, reward: RewardModel::Known, unvisited: Unvisited::ZeroModel };
+        let spec = BellmanGap {
+            f: vec![q("1"), q("3")],
+            backup: Backup::Policy,
+            reward: RewardModel::Known,
+            unvisited: Unvisited::ZeroModel,
+        };
         let z = bellman_gap(&mdp, &data, &pol, &spec);
         assert_eq!(z[0], q("0"));
         // Unvisited (s1,a0): |T f| = γ·V(s1) = 3/2.
@@ -184,9 +194,27 @@ mod tests {
             vec![vec![(0, q("1/2")), (1, q("1/2"))], vec![(1, q("1"))]],
             None,
         );
-        let data = vec![Sample { s: 0, a: 0, r: q("0"), next: 1 }, Sample { s: 0, a: 0, r: q("0"), next: 1 }];
+        let data = vec![
+            Sample {
+                s: 0,
+                a: 0,
+                r: q("0"),
+                next: 1,
+            },
+            Sample {
+                s: 0,
+                a: 0,
+                r: q("0"),
+                next: 1,
+            },
+        ];
         let pol = Policy::deterministic(1, &[0, 0]);
-        let spec = BellmanGap { f: vec![q("2"), q("4")], backup: Backup::Max, reward: RewardModel::Known, unvisited: Unvisited::ZeroModel };
+        let spec = BellmanGap {
+            f: vec![q("2"), q("4")],
+            backup: Backup::Max,
+            reward: RewardModel::Known,
+            unvisited: Unvisited::ZeroModel,
+        };
         let z = bellman_gap(&mdp, &data, &pol, &spec);
         // γ |(1/2·2 + 1/2·4) − 4| = 1/2 · 1 = 1/2.
         assert_eq!(z[0], q("1/2"));
