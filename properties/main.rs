@@ -1,1 +1,19 @@
+//! Property suites for the `luc` checkers: each property cites the statement of the paper
+//! (`/work/shared/paper.md`, restating "Towards Reliable Offline RL via Lyapunov Uncertainty
+//! Control") that it checks, and compares a checker with a brute-force computation, with an
+//! invariance, or with a theorem proved about the checker.
+//!
+//! Case counts are bounded for CI (`PROPTEST_CASES` raises them); failing cases are persisted to
+//! `properties/regressions/<suite>.txt`. The counterexamples in `fixtures/counterexamples/` were
+//! found and shrunk by the searches in `thm1`, `prop3` and `prop1`; regenerate them with
+//! `cargo test --test properties -- --ignored regenerate`.
 
+mod r#gen; // `gen` is reserved in edition 2024: the module is `r#gen`, the file `gen.rs`
+mod invariance;
+mod lemma2;
+mod lyapunov;
+mod prop1;
+mod prop3;
+mod region;
+mod reliable;
+mod thm1;

@@ -300,6 +300,25 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
         l2.expectation_identities_checked,
         l2.undefined_terms
     );
+    let worst = l2
+        .risks
+        .iter()
+        .filter_map(|r| r.risk.as_ref().map(|v| (v, r)))
+        .fold(None::<(&S, &crate::theory::lemma2::PairRisk<S>)>, |acc, (v, r)| match acc {
+            Some((b, _)) if *b >= *v => acc,
+            _ => Some((v, r)),
+        });
+    if let Some((v, pr)) = worst {
+        let _ = writeln!(
+            o,
+            "\nLargest bounded risk max_(T ≤ {}) E[ζ_T/ζ₀]: {} from (`{}`, `{}`) at T = {}.",
+            l2.horizon_checked,
+            v.show(),
+            sn[pr.s0],
+            an[pr.a0],
+            pr.argmax_t.unwrap_or(0)
+        );
+    }
     for f in l2.failures.iter().take(5) {
         let _ = writeln!(
             o,

@@ -223,13 +223,23 @@ pub fn check_lemma2<S: Scalar>(
             // Expectations: E[(Σ + ζ₀)/(ζ₀γ^T)] against E[ζ_T/ζ₀].
             let mut risk: Option<(S, usize)> = None;
             for t in 0..=h {
+                if zeta0 <= S::zero() {
+                    // Both sides divide by ζ₀: the term and the risk are undefined.
+                    out.undefined_terms += 1;
+                    continue;
+                }
+                // The risk (Definition 5) does not involve γ: defined whenever ζ₀ > 0.
+                let rhs = w.e_zeta[t].clone() / zeta0.clone();
+                if risk.as_ref().is_none_or(|(r, _)| rhs > *r) {
+                    risk = Some((rhs.clone(), t));
+                }
                 let denom = zeta0.clone() * gpow[t].clone();
-                if zeta0 <= S::zero() || denom <= S::zero() {
+                if denom <= S::zero() {
+                    // γ = 0 and T ≥ 1: the telescoped form divides by γ^T = 0.
                     out.undefined_terms += 1;
                     continue;
                 }
                 let lhs = w.e_tel[t].clone() / denom;
-                let rhs = w.e_zeta[t].clone() / zeta0.clone();
                 let v = lhs.eq_tol(&rhs, tol);
                 out.expectation_identities_checked += 1;
                 if v != Tri::True && out.failures.len() < 40 {
@@ -238,14 +248,11 @@ pub fn check_lemma2<S: Scalar>(
                         a0,
                         length: t,
                         lhs,
-                        rhs: rhs.clone(),
+                        rhs,
                         kind: "expectation",
                     });
                 }
                 out.holds = out.holds.and(v);
-                if risk.as_ref().is_none_or(|(r, _)| rhs > *r) {
-                    risk = Some((rhs, t));
-                }
             }
             if out.risks.len() < 1000 {
                 out.risks.push(PairRisk {
