@@ -593,6 +593,24 @@ pub struct Found {
 }
 
 impl Found {
+    /// Reports the search effort and asserts that the minimised instance is certified as a
+    /// counterexample to `claim`.
+    pub fn assert_refutes(&self, claim: &str) {
+        eprintln!(
+            "{claim}: first counterexample at case {} of {}; proptest shrank it within {} evaluations to {:?}; minimise took {} steps to {:?}",
+            self.first_at,
+            self.budget,
+            self.evaluations,
+            self.shrunk,
+            self.minimise_steps,
+            self.case
+        );
+        assert!(self.first_at >= 1 && self.first_at <= self.budget as usize);
+        let rep = certify(&self.case.0);
+        assert_eq!(rep.certificate.claims[claim].holds, Some(false), "{claim}");
+        assert!(rep.certificate.claims[claim].counterexample, "{claim}");
+    }
+
     /// How the counterexample was found, for the fixture's description: the search `test` in
     /// `file` over `space`.
     pub fn provenance(&self, test: &str, file: &str, space: &str) -> String {

@@ -201,20 +201,7 @@ proptest! {
 /// reliable; the shrunk instance is certified as a `prop1.existence` counterexample.
 #[test]
 fn prop1_existence_search_finds_counterexample() {
-    let found = existence_search();
-    eprintln!(
-        "prop1.existence: first counterexample at case {} of {}; proptest shrank it within {} evaluations to {:?}; minimise took {} steps to {:?}",
-        found.first_at,
-        found.budget,
-        found.evaluations,
-        found.shrunk,
-        found.minimise_steps,
-        found.case
-    );
-    assert!(found.first_at >= 1 && found.first_at <= EXISTENCE_BUDGET as usize);
-    let rep = g::certify(&found.case.0);
-    assert_eq!(rep.certificate.claims["prop1.existence"].holds, Some(false));
-    assert!(rep.certificate.claims["prop1.existence"].counterexample);
+    existence_search().assert_refutes("prop1.existence");
 }
 
 /// Regression: the committed counterexample to Prop. 1

@@ -173,20 +173,7 @@ proptest! {
 /// `prop3.bound` counterexample.
 #[test]
 fn prop3_bound_search_finds_counterexample() {
-    let found = bound_search();
-    eprintln!(
-        "prop3.bound: first counterexample at case {} of {}; proptest shrank it within {} evaluations to {:?}; minimise took {} steps to {:?}",
-        found.first_at,
-        found.budget,
-        found.evaluations,
-        found.shrunk,
-        found.minimise_steps,
-        found.case
-    );
-    assert!(found.first_at >= 1 && found.first_at <= BOUND_BUDGET as usize);
-    let rep = g::certify(&found.case.0);
-    assert_eq!(rep.certificate.claims["prop3.bound"].holds, Some(false));
-    assert!(rep.certificate.claims["prop3.bound"].counterexample);
+    bound_search().assert_refutes("prop3.bound");
 }
 
 /// Regression: the committed counterexample to Prop. 3's bound

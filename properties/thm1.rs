@@ -137,20 +137,7 @@ proptest! {
 /// the instance it shrinks to is certified as a counterexample.
 #[test]
 fn literal_thm1_search_finds_counterexample() {
-    let found = literal_search();
-    eprintln!(
-        "thm1.literal: first counterexample at case {} of {}; proptest shrank it within {} evaluations to {:?}; minimise took {} steps to {:?}",
-        found.first_at,
-        found.budget,
-        found.evaluations,
-        found.shrunk,
-        found.minimise_steps,
-        found.case
-    );
-    assert!(found.first_at >= 1 && found.first_at <= LITERAL_BUDGET as usize);
-    let rep = g::certify(&found.case.0);
-    assert_eq!(rep.certificate.claims["thm1.literal"].holds, Some(false));
-    assert!(rep.certificate.claims["thm1.literal"].counterexample);
+    literal_search().assert_refutes("thm1.literal");
 }
 
 /// Regression: the committed counterexample to Theorem 1 as printed
