@@ -104,10 +104,10 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
             if !(tolerance.is_finite() && tolerance >= 0.0) {
                 anyhow::bail!("--tolerance: {tolerance} must be a finite number ≥ 0");
             }
-            if let Some(h) = horizon {
-                if h > 64 {
-                    anyhow::bail!("--horizon: {h} is larger than the maximum 64");
-                }
+            if let Some(h) = horizon
+                && h > 64
+            {
+                anyhow::bail!("--horizon: {h} is larger than the maximum 64");
             }
             let inst = load(fixture.as_deref())?;
             let opts = Opts {

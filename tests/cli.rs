@@ -1,1 +1,419 @@
+//! The `luc` command line, run as a built binary: exit codes, output formats, options.
+//!
+//! Exit codes: 0 the policy is reliable and Lyapunov, 1 a claim about it fails or is undecided,
+//! 2 bad input (file, fixture, or option).
 
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const CLAIMS: [&str; 10] = [
+    "def1.region",
+    "def2.reliable",
+    "def3.cond1",
+    "def3.cond2",
+    "def3.lyapunov",
+    "thm1.literal",
+    "thm1.reachable",
+    "lemma2.identity",
+    "prop3.bound",
+    "prop1.existence",
+];
+
+const BUILT_IN: [&str; 8] = [
+    "figure1-lyapunov",
+    "figure1-myopic",
+    "thm1-gap",
+    "stochastic-support",
+    "no-reliable-policy",
+    "vacuous-region",
+    "prop3-escape",
+    "bellman-gap",
+];
+
+fn luc(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_luc"))
+        .args(args)
+        .output()
+        .expect("run luc")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8(o.stdout.clone()).expect("stdout is UTF-8")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Asserts the exit code and that nothing panicked.
+fn expect_code(o: &Output, code: i32, what: &str) {
+    assert!(
+        !stderr(o).contains("panicked"),
+        "{what}: panicked: {}",
+        stderr(o)
+    );
+    assert_eq!(
+        o.status.code(),
+        Some(code),
+        "{what}: exit status\nstdout: {}\nstderr: {}",
+        stdout(o),
+        stderr(o)
+    );
+}
+
+fn json_of(o: &Output) -> Value {
+    serde_json::from_str(&stdout(o)).unwrap_or_else(|e| panic!("not JSON ({e}): {}", stdout(o)))
+}
+
+fn teach(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("fixtures/teach")
+        .join(format!("{name}.json"))
+}
+
+/// A small deterministic fixture written with JSON floats (checked in f64).
+const F64_FIXTURE: &str = r#"{
+  "format": "luc-mdp/1",
+  "name": "float-chain",
+  "gamma": 0.9,
+  "states": ["a", "b", "c"],
+  "actions": ["stay", "go"],
+  "next": [["a", "b"], ["b", "c"], ["c", "c"]],
+  "dataset": [["a", "stay", 0.0, "a"], ["b", "stay", 0.0, "b"]],
+  "zeta": [[0.1, 0.2], [0.2, 0.3], [0.9, 0.9]],
+  "policy": [[1.0, 0.0], [1.0, 0.0], [0.5, 0.5]],
+  "threshold": 0.5
+}
+"#;
+
+#[test]
+fn check_without_argument_prints_the_default_markdown_certificate() {
+    let o = luc(&["check"]);
+    expect_code(&o, 0, "luc check");
+    let md = stdout(&o);
+    assert!(md.starts_with("# Certificate: figure1-lyapunov\n"), "{md}");
+    assert!(md.contains("| claim | verdict |"), "{md}");
+    for id in CLAIMS {
+        assert!(md.contains(&format!("`{id}`")), "{id} missing from\n{md}");
+    }
+    assert!(stderr(&o).is_empty(), "{}", stderr(&o));
+}
+
+#[test]
+fn fixtures_lists_the_eight_built_in_examples() {
+    let o = luc(&["fixtures"]);
+    expect_code(&o, 0, "luc fixtures");
+    let out = stdout(&o);
+    let names: Vec<&str> = out
+        .lines()
+        .map(|l| l.split_whitespace().next().unwrap_or(""))
+        .collect();
+    assert_eq!(names, BUILT_IN, "{out}");
+    for line in out.lines() {
+        assert!(
+            line.split_whitespace().count() > 1,
+            "no description: {line}"
+        );
+    }
+}
+
+#[test]
+fn myopic_policy_exits_1() {
+    let o = luc(&["check", "figure1-myopic"]);
+    expect_code(&o, 1, "figure1-myopic");
+    let o = luc(&["check", "figure1-myopic", "--format", "json"]);
+    expect_code(&o, 1, "figure1-myopic json");
+    let v = json_of(&o);
+    assert_eq!(v["summary"]["exit_code"], 1);
+    assert_eq!(v["claims"]["def2.reliable"]["holds"], false);
+}
+
+#[test]
+fn json_certificate_has_every_claim_in_order() {
+    let o = luc(&["check", "--format", "json"]);
+    expect_code(&o, 0, "json");
+    let v = json_of(&o);
+    assert_eq!(v["format"], "luc-certificate/1");
+    // serde_json's `Value` sorts keys; read the claims' order from the text.
+    #[derive(serde::Deserialize)]
+    struct Ordered {
+        claims: indexmap::IndexMap<String, Value>,
+    }
+    let ordered: Ordered = serde_json::from_str(&stdout(&o)).unwrap();
+    let keys: Vec<&str> = ordered.claims.keys().map(String::as_str).collect();
+    assert_eq!(keys, CLAIMS);
+    assert_eq!(v["fixture"], "figure1-lyapunov");
+    assert_eq!(v["mode"], "exact");
+    assert_eq!(v["tolerance"], Value::Null);
+    let claims = v["claims"].as_object().expect("claims is an object");
+    for (id, c) in claims {
+        for field in [
+            "statement",
+            "reading",
+            "holds",
+            "status",
+            "counterexample",
+            "evidence",
+        ] {
+            assert!(c.get(field).is_some(), "{id} has no `{field}`");
+        }
+    }
+}
+
+#[test]
+fn threshold_changes_the_verdict() {
+    // Default c = 1/2: reliable and Lyapunov.
+    let v = json_of(&luc(&["check", "--format", "json"]));
+    assert_eq!(v["model"]["threshold"], "1/2");
+    assert_eq!(v["claims"]["def3.cond1"]["holds"], true);
+
+    // c = 1/8 < ζ(start,π) = 1/4: Def. 3 (1) fails (D ∩ G is empty, so Def. 2 holds vacuously).
+    let o = luc(&["check", "--threshold", "1/8", "--format", "json"]);
+    expect_code(&o, 1, "--threshold 1/8");
+    let v = json_of(&o);
+    assert_eq!(v["model"]["threshold"], "1/8");
+    assert_eq!(v["claims"]["def3.cond1"]["holds"], false);
+    assert_eq!(v["claims"]["def2.reliable"]["holds"], true);
+    assert_eq!(v["summary"]["lyapunov"], false);
+    assert_eq!(
+        v["claims"]["def2.reliable"]["evidence"]["starts"],
+        serde_json::json!([])
+    );
+
+    // Decimal form, same value as the fixture's: same verdict.
+    let o = luc(&["check", "--threshold", "0.5"]);
+    expect_code(&o, 0, "--threshold 0.5");
+
+    // The myopic policy: c = 1/2 unreliable (it reaches the cliff, ζ = 1); c = 1 reliable, but
+    // Def. 3 (2) still fails (shortcut is more uncertain than start), so exit 1 either way.
+    let v = json_of(&luc(&["check", "figure1-myopic", "--format", "json"]));
+    assert_eq!(v["claims"]["def2.reliable"]["holds"], false);
+    let o = luc(&[
+        "check",
+        "figure1-myopic",
+        "--threshold",
+        "1",
+        "--format",
+        "json",
+    ]);
+    expect_code(&o, 1, "myopic --threshold 1");
+    let v = json_of(&o);
+    assert_eq!(v["claims"]["def2.reliable"]["holds"], true);
+    assert_eq!(v["claims"]["def3.cond2"]["holds"], false);
+}
+
+#[test]
+fn dataset_states_reading_is_recorded() {
+    let v = json_of(&luc(&["check", "--format", "json"]));
+    assert_eq!(v["model"]["dataset_states"], "first");
+    let o = luc(&[
+        "check",
+        "--dataset-states",
+        "first-and-next",
+        "--format",
+        "json",
+    ]);
+    expect_code(&o, 0, "--dataset-states first-and-next");
+    let v = json_of(&o);
+    assert_eq!(v["model"]["dataset_states"], "first_and_next");
+    assert!(
+        v["claims"]["def2.reliable"]["reading"]
+            .as_str()
+            .unwrap()
+            .contains("first_and_next"),
+        "{}",
+        v["claims"]["def2.reliable"]
+    );
+    let md = stdout(&luc(&["check", "--dataset-states", "first-and-next"]));
+    assert!(md.contains("first_and_next"), "{md}");
+    let o = luc(&["check", "--dataset-states", "everything"]);
+    expect_code(&o, 2, "--dataset-states everything");
+}
+
+#[test]
+fn output_file_is_written_atomically() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    for (format, ext) in [("md", "md"), ("json", "json")] {
+        let file = dir.path().join(format!("cert.{ext}"));
+        let f = file.to_str().unwrap();
+        let o = luc(&["check", "--format", format, "--output", f]);
+        expect_code(&o, 0, "--output");
+        assert!(o.stdout.is_empty(), "printed with --output: {}", stdout(&o));
+        let written = std::fs::read_to_string(&file).expect("certificate written");
+        let printed = stdout(&luc(&["check", "--format", format]));
+        assert_eq!(
+            written, printed,
+            "{format}: file differs from standard output"
+        );
+        // Overwriting an existing file works too, with -o.
+        let o = luc(&["check", "figure1-myopic", "--format", format, "-o", f]);
+        expect_code(&o, 1, "-o over an existing file");
+        let printed = stdout(&luc(&["check", "figure1-myopic", "--format", format]));
+        assert_eq!(std::fs::read_to_string(&file).unwrap(), printed);
+    }
+    let mut names: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(
+        names,
+        ["cert.json", "cert.md"],
+        "temporary files left behind"
+    );
+
+    // Into a directory that does not exist: exit 2, the path named, nothing left behind.
+    let missing = dir.path().join("no-such-dir").join("cert.md");
+    let o = luc(&["check", "--output", missing.to_str().unwrap()]);
+    expect_code(&o, 2, "--output into a missing directory");
+    assert!(
+        stderr(&o).contains(&missing.display().to_string()),
+        "{}",
+        stderr(&o)
+    );
+    assert!(o.stdout.is_empty());
+    assert!(!missing.exists());
+    assert!(!dir.path().join("no-such-dir").exists());
+    let after: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(after.len(), 2, "left behind: {after:?}");
+    assert!(!after.iter().any(|n| n.ends_with(".tmp")), "{after:?}");
+}
+
+#[test]
+fn missing_file_exits_2_and_names_it() {
+    let o = luc(&["check", "no/such/fixture.json"]);
+    expect_code(&o, 2, "missing file");
+    assert!(
+        stderr(&o).contains("no/such/fixture.json"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(o.stdout.is_empty());
+    let o = luc(&["check", "not-an-example"]);
+    expect_code(&o, 2, "unknown name");
+    assert!(stderr(&o).contains("not-an-example"), "{}", stderr(&o));
+}
+
+#[test]
+fn help_exits_0_for_every_subcommand() {
+    for args in [
+        &["--help"][..],
+        &["-h"],
+        &["--version"],
+        &["help"],
+        &["help", "check"],
+        &["help", "fixtures"],
+        &["check", "--help"],
+        &["check", "-h"],
+        &["fixtures", "--help"],
+    ] {
+        let o = luc(args);
+        expect_code(&o, 0, &format!("{args:?}"));
+        assert!(!o.stdout.is_empty(), "{args:?}: no output");
+    }
+    let help = stdout(&luc(&["check", "--help"]));
+    for opt in [
+        "--format",
+        "--threshold",
+        "--tolerance",
+        "--dataset-states",
+        "--horizon",
+        "--output",
+    ] {
+        assert!(help.contains(opt), "{opt} not in check --help:\n{help}");
+    }
+}
+
+#[test]
+fn bad_options_exit_2() {
+    for (args, needle) in [
+        (&["check", "--threshold", "abc"][..], "--threshold"),
+        (&["check", "--threshold", "1/0"], "--threshold"),
+        (&["check", "--tolerance", "-1"], "-1"),
+        (&["check", "--tolerance=-1"], "--tolerance"),
+        (&["check", "--tolerance", "NaN"], "--tolerance"),
+        (&["check", "--tolerance", "abc"], "abc"),
+        (&["check", "--horizon", "65"], "--horizon"),
+        (&["check", "--format", "xml"], "xml"),
+        (&["check", "--no-such-flag"], "--no-such-flag"),
+        (&["no-such-command"], "no-such-command"),
+        (&[], "Usage"),
+    ] {
+        let o = luc(args);
+        expect_code(&o, 2, &format!("{args:?}"));
+        assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+        assert!(o.stdout.is_empty(), "{args:?}: {}", stdout(&o));
+    }
+}
+
+#[test]
+fn f64_fixture_reports_mode_and_tolerance() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let file = dir.path().join("float-chain.json");
+    std::fs::write(&file, F64_FIXTURE).unwrap();
+    let f = file.to_str().unwrap();
+    let o = luc(&["check", f, "--format", "json"]);
+    expect_code(&o, 0, "f64 fixture");
+    let v = json_of(&o);
+    assert_eq!(v["mode"], "f64");
+    assert_eq!(v["tolerance"], 1e-9);
+    assert_eq!(v["settings"]["tolerance"], 1e-9);
+    assert!(v["model"]["threshold"].is_number(), "{}", v["model"]);
+
+    let o = luc(&["check", f, "--format", "json", "--tolerance", "1e-6"]);
+    expect_code(&o, 0, "f64 --tolerance 1e-6");
+    assert_eq!(json_of(&o)["tolerance"], 1e-6);
+
+    // Exact fixtures ignore the tolerance and report none.
+    let o = luc(&["check", "--format", "json", "--tolerance", "1e-6"]);
+    assert_eq!(json_of(&o)["tolerance"], Value::Null);
+
+    let md = stdout(&luc(&["check", f]));
+    assert!(md.contains("f64"), "{md}");
+}
+
+#[test]
+fn every_teaching_fixture_checks_by_path_like_its_built_in() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/teach");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .collect();
+    files.sort();
+    assert_eq!(files.len(), BUILT_IN.len(), "{files:?}");
+    for name in BUILT_IN {
+        let path = teach(name);
+        assert!(
+            files.contains(&path),
+            "{name} has no file in fixtures/teach"
+        );
+        let p = path.to_str().unwrap();
+        let by_path = luc(&["check", p, "--format", "json"]);
+        let code = by_path.status.code().unwrap_or(-1);
+        assert!(
+            code == 0 || code == 1,
+            "{name}: exit {code}: {}",
+            stderr(&by_path)
+        );
+        assert!(stderr(&by_path).is_empty(), "{name}: {}", stderr(&by_path));
+        let by_name = luc(&["check", name, "--format", "json"]);
+        assert_eq!(
+            by_name.status.code(),
+            Some(code),
+            "{name}: exit codes differ"
+        );
+        assert_eq!(
+            stdout(&by_path),
+            stdout(&by_name),
+            "{name}: the embedded example differs from the file"
+        );
+        let md = luc(&["check", p]);
+        assert_eq!(md.status.code(), Some(code), "{name}: markdown exit code");
+        assert_eq!(json_of(&by_path)["summary"]["exit_code"], code);
+    }
+}

@@ -1,1 +1,384 @@
+//! Every error class of the `luc-mdp/1` format, one fixture each under `fixtures/malformed/`.
+//!
+//! Each case runs the built binary, `luc check FILE`, and asserts exit code 2, nothing on standard
+//! output, no panic, and the exact first line of standard error:
+//! `error: FILE: PATH: MESSAGE`. A fixture added to the folder without a row in [`CASES`] fails
+//! [`every_malformed_fixture_has_a_case`].
 
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// How the message after `FILE: PATH: ` is compared.
+#[derive(Clone, Copy)]
+enum Msg {
+    /// The whole rest of the line.
+    Exact(&'static str),
+    /// The start of the rest of the line (for serde's long lists of expected fields).
+    Prefix(&'static str),
+}
+use Msg::{Exact, Prefix};
+
+/// `(file stem, field path, message)`.
+const CASES: &[(&str, &str, Msg)] = &[
+    // Shape (serde): format tag, types, unknown fields, JSON syntax.
+    (
+        "unknown-format",
+        "format",
+        Exact("unknown format `luc-mdp/2` (expected `luc-mdp/1`)"),
+    ),
+    (
+        "missing-format",
+        "format",
+        Exact("missing field (expected `luc-mdp/1`)"),
+    ),
+    (
+        "wrong-type",
+        "next[1]",
+        Exact("invalid type: string \"b\", expected a row (an array) at line 6 column 26"),
+    ),
+    (
+        "wrong-type-states",
+        "states",
+        Exact(
+            "invalid type: string \"ab\", expected a count or a list of names at line 4 column 16",
+        ),
+    ),
+    (
+        "dataset-tuple-length",
+        "dataset[0]",
+        Exact("invalid length 3, expected a tuple of size 4 at line 7 column 29"),
+    ),
+    (
+        "unknown-field",
+        "gama",
+        Prefix("unknown field `gama`, expected one of `format`, `name`,"),
+    ),
+    (
+        "invalid-json",
+        "line 5, column 3",
+        Exact("invalid JSON: expected `,` or `}`"),
+    ),
+    (
+        "trailing-garbage",
+        "line 12, column 1",
+        Exact("trailing characters after the fixture's JSON value"),
+    ),
+    // States and actions.
+    (
+        "next-index-out-of-range",
+        "next[1][0]",
+        Exact("state index 5 out of range (there are 2)"),
+    ),
+    (
+        "unknown-state-name",
+        "next[0][1]",
+        Exact("unknown state `c`"),
+    ),
+    (
+        "negative-index",
+        "dataset[0][0]",
+        Exact("state: index -1 is negative"),
+    ),
+    (
+        "duplicate-state-names",
+        "states[2]",
+        Exact("duplicate name `a` (also at states[0])"),
+    ),
+    ("empty-states", "states", Exact("must not be empty")),
+    (
+        "states-count-huge",
+        "policy",
+        Exact("has 2 entries, expected 1000000000 (one row per state)"),
+    ),
+    (
+        "actions-count-huge",
+        "policy[0]",
+        Exact("has 2 entries, expected 4000000000 (one entry per action)"),
+    ),
+    // Rows of the wrong length.
+    (
+        "next-row-count",
+        "next",
+        Exact("has 1 entry, expected 2 (one row per state)"),
+    ),
+    (
+        "next-row-length",
+        "next[1]",
+        Exact("has 1 entry, expected 2 (one successor per action)"),
+    ),
+    (
+        "transitions-row-length",
+        "transitions[1]",
+        Exact("has 1 entry, expected 2 (one distribution per action)"),
+    ),
+    (
+        "policy-row-length",
+        "policy[1]",
+        Exact("has 3 entries, expected 2 (one entry per action)"),
+    ),
+    (
+        "zeta-row-length",
+        "zeta[0]",
+        Exact("has 1 entry, expected 2 (one entry per action)"),
+    ),
+    (
+        "reward-row-length",
+        "reward",
+        Exact("has 3 entries, expected 2 (one row per state)"),
+    ),
+    // Probabilities.
+    (
+        "negative-probability",
+        "transitions[0][1][1][1]",
+        Exact("probability -1/2 is negative"),
+    ),
+    (
+        "transitions-sum-exact",
+        "transitions[3][1]",
+        Exact("probabilities sum to 7/10"),
+    ),
+    (
+        "transitions-sum-float",
+        "transitions[0][1]",
+        Exact("probabilities sum to 0.999 (more than 1e-9 from 1)"),
+    ),
+    ("policy-sum", "policy[1]", Exact("probabilities sum to 5/6")),
+    (
+        "policy-sum-float",
+        "policy[1]",
+        Exact("probabilities sum to 1.0000000999999998 (more than 1e-9 from 1)"),
+    ),
+    // Numbers.
+    ("negative-zeta", "zeta[1][0]", Exact("ζ -1/4 is negative")),
+    (
+        "nan-string",
+        "zeta[0][1]",
+        Exact("`NaN`: NaN and infinities are not allowed"),
+    ),
+    (
+        "inf-string",
+        "threshold",
+        Exact("`inf`: NaN and infinities are not allowed"),
+    ),
+    ("gamma-one", "gamma", Exact("γ = 1 is outside [0, 1)")),
+    (
+        "gamma-negative",
+        "gamma",
+        Exact("γ = -1/10 is outside [0, 1)"),
+    ),
+    (
+        "bad-rational",
+        "threshold",
+        Exact("`1/0` has a zero denominator"),
+    ),
+    (
+        "bad-number-string",
+        "zeta[1][1]",
+        Exact("`one` is not a number (expected an integer, a decimal or p/q)"),
+    ),
+    // The dataset against M.
+    (
+        "dataset-contradicts-m",
+        "dataset[1][3]",
+        Exact("successor `a` contradicts the deterministic M(a, y) = `b`"),
+    ),
+    (
+        "dataset-zero-probability",
+        "dataset[1][3]",
+        Exact("successor `a` has probability 0 under P(·|b, x)"),
+    ),
+    // Alternatives: exactly one of each pair.
+    (
+        "both-next-and-transitions",
+        "transitions",
+        Exact("give either `next` (deterministic) or `transitions`, not both"),
+    ),
+    (
+        "neither-next-nor-transitions",
+        "next",
+        Exact("missing: give `next` (deterministic M) or `transitions`"),
+    ),
+    (
+        "both-zeta-and-uncertainty",
+        "uncertainty",
+        Exact("give either `zeta` or `uncertainty`, not both"),
+    ),
+    (
+        "unknown-uncertainty-kind",
+        "uncertainty.kind",
+        Exact("unknown kind `ensemble` (expected `bellman_gap`)"),
+    ),
+    (
+        "unknown-uncertainty-backup",
+        "uncertainty.backup",
+        Exact("unknown backup `min` (expected `policy` or `max`)"),
+    ),
+    // Options.
+    (
+        "unknown-dataset-states",
+        "dataset_states",
+        Exact("unknown reading `next` (expected `first` or `first_and_next`)"),
+    ),
+    (
+        "horizon-too-large",
+        "horizon",
+        Exact("100 is larger than the maximum 64"),
+    ),
+];
+
+fn dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/malformed")
+}
+
+fn luc_check(file: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_luc"))
+        .arg("check")
+        .arg(file)
+        .output()
+        .expect("run luc")
+}
+
+/// Checks one case; returns a description of what is wrong.
+fn check_case(stem: &str, path: &str, msg: Msg) -> Result<(), String> {
+    let file = dir().join(format!("{stem}.json"));
+    if !file.exists() {
+        return Err(format!("{stem}: {} does not exist", file.display()));
+    }
+    let out = luc_check(&file);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let mut bad = Vec::new();
+    if stderr.contains("panicked") {
+        bad.push("panicked".to_string());
+    }
+    if out.status.code() != Some(2) {
+        bad.push(format!("exit status {:?}, expected 2", out.status.code()));
+    }
+    if !stdout.is_empty() {
+        bad.push(format!("unexpected standard output: {stdout}"));
+    }
+    let line = stderr.lines().next().unwrap_or("");
+    let head = format!("error: {}: {path}: ", file.display());
+    match line.strip_prefix(&head) {
+        None => bad.push(format!("stderr does not start with `{head}`")),
+        Some(rest) => match msg {
+            Exact(m) if rest != m => bad.push(format!("message `{rest}`, expected `{m}`")),
+            Prefix(m) if !rest.starts_with(m) => {
+                bad.push(format!("message `{rest}`, expected it to start with `{m}`"))
+            }
+            _ => {}
+        },
+    }
+    if bad.is_empty() {
+        Ok(())
+    } else {
+        Err(format!("{stem}: {}\n  stderr: {stderr}", bad.join("; ")))
+    }
+}
+
+#[test]
+fn every_malformed_fixture_is_rejected_with_its_path_and_message() {
+    let failures: Vec<String> = CASES
+        .iter()
+        .filter_map(|&(stem, path, msg)| check_case(stem, path, msg).err())
+        .collect();
+    assert!(
+        failures.is_empty(),
+        "{} of {} cases failed:\n{}",
+        failures.len(),
+        CASES.len(),
+        failures.join("\n")
+    );
+}
+
+#[test]
+fn every_malformed_fixture_has_a_case() {
+    let mut missing = Vec::new();
+    for entry in std::fs::read_dir(dir()).expect("fixtures/malformed") {
+        let path = entry.expect("directory entry").path();
+        let stem = path
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or_default();
+        if path.extension().and_then(|e| e.to_str()) == Some("json")
+            && !CASES.iter().any(|c| c.0 == stem)
+        {
+            missing.push(path.display().to_string());
+        } else if path.extension().and_then(|e| e.to_str()) != Some("json") {
+            missing.push(format!("{} (not a .json fixture)", path.display()));
+        }
+    }
+    assert!(
+        missing.is_empty(),
+        "fixtures without a row in CASES: {missing:?}"
+    );
+}
+
+#[test]
+fn case_table_has_no_duplicates() {
+    for (i, c) in CASES.iter().enumerate() {
+        assert!(
+            !CASES[..i].iter().any(|d| d.0 == c.0),
+            "duplicate case {}",
+            c.0
+        );
+    }
+}
+
+/// The library rejects the same files with the same path (no panic on the library path either).
+#[test]
+fn library_reports_the_same_paths() {
+    for &(stem, path, _) in CASES {
+        let file = dir().join(format!("{stem}.json"));
+        match luc::mdp::fixture::load(&file) {
+            Ok(_) => panic!("{stem}: accepted"),
+            Err(e) => {
+                let text = e.to_string();
+                let head = format!("{}: {path}: ", file.display());
+                assert!(
+                    text.starts_with(&head),
+                    "{stem}: `{text}` does not start with `{head}`"
+                );
+            }
+        }
+    }
+}
+
+/// Float sums within 1e-9 of 1 are accepted; exact sums must be exactly 1.
+#[test]
+fn float_sums_within_1e9_are_accepted() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let ok = r#"{
+  "format": "luc-mdp/1", "gamma": 0.5, "states": ["a", "b"], "actions": ["x", "y"],
+  "transitions": [[[["a", 1.0]], [["a", 0.5], ["b", 0.4999999999]]], [[["b", 1.0]], [["b", 1.0]]]],
+  "dataset": [["a", "x", 0.0, "a"]],
+  "zeta": [[0.0, 0.25], [0.25, 0.25]],
+  "policy": [[1.0, 0.0], [0.5, 0.5000000004]],
+  "threshold": 0.5
+}"#;
+    let file = dir.path().join("within.json");
+    std::fs::write(&file, ok).expect("write");
+    let out = luc_check(&file);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_ne!(out.status.code(), Some(2), "rejected: {stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+
+    // The same sum (1e-10 short of 1) in exact arithmetic is rejected.
+    let exact = r#"{
+  "format": "luc-mdp/1", "gamma": "1/2", "states": ["a", "b"], "actions": ["x", "y"],
+  "transitions": [[[["a", 1]], [["a", "1/2"], ["b", "4999999999/10000000000"]]], [[["b", 1]], [["b", 1]]]],
+  "dataset": [["a", "x", 0, "a"]],
+  "zeta": [[0, "1/4"], ["1/4", "1/4"]],
+  "policy": [[1, 0], ["1/2", "1/2"]],
+  "threshold": "1/2"
+}"#;
+    let file = dir.path().join("exact.json");
+    std::fs::write(&file, exact).expect("write");
+    let out = luc_check(&file);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("transitions[0][1]: probabilities sum to 9999999999/10000000000"),
+        "{stderr}"
+    );
+}

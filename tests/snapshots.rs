@@ -44,11 +44,14 @@ fn counterexample_fixtures() {
     snapshot_dir("fixtures/counterexamples");
 }
 
+/// `(name, reliable, lyapunov, refuted claims)`.
+type Expect<'a> = (&'a str, Option<bool>, Option<bool>, &'a [&'a str]);
+
 /// The verdicts each teaching example exists to show (the pages in `theory/` explain them).
 #[test]
 fn teaching_verdicts() {
     use luc::mdp::fixture::AnyInstance;
-    let expect: &[(&str, Option<bool>, Option<bool>, &[&str])] = &[
+    let expect: &[Expect] = &[
         ("figure1-lyapunov", Some(true), Some(true), &[]),
         ("figure1-myopic", Some(false), Some(false), &["prop3.bound"]),
         (

@@ -304,10 +304,13 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
         .risks
         .iter()
         .filter_map(|r| r.risk.as_ref().map(|v| (v, r)))
-        .fold(None::<(&S, &crate::theory::lemma2::PairRisk<S>)>, |acc, (v, r)| match acc {
-            Some((b, _)) if *b >= *v => acc,
-            _ => Some((v, r)),
-        });
+        .fold(
+            None::<(&S, &crate::theory::lemma2::PairRisk<S>)>,
+            |acc, (v, r)| match acc {
+                Some((b, _)) if *b >= *v => acc,
+                _ => Some((v, r)),
+            },
+        );
     if let Some((v, pr)) = worst {
         let _ = writeln!(
             o,

@@ -11,15 +11,45 @@ use crate::num::{Num, Rational, Scalar, fmt_rational, parse_rational};
 use crate::uncertainty;
 use serde::Deserialize;
 use serde::de::{self, Deserializer, Visitor};
+use std::collections::HashMap;
 use std::fmt;
 use std::path::Path;
 
 /// The format tag every fixture must carry.
 pub const FORMAT: &str = "luc-mdp/1";
 
-/// A number: a JSON number, or a string `"p/q"` / `"0.25"` read exactly.
+/// A number as written: a JSON integer or float, or a string `"p/q"` / `"0.25"` read exactly, or
+/// what was wrong with it. 16 bytes: a fixture of 10⁶ states × 4 actions holds millions.
 #[derive(Clone, Debug)]
-pub struct RawNum(pub std::result::Result<Num, String>);
+pub enum RawNum {
+    /// A JSON integer (exact).
+    Int(i64),
+    /// A JSON number with a fraction or exponent (makes the fixture `f64`).
+    Float(f64),
+    /// A string `"p/q"`, `"0.25"`, or an integer beyond `i64` (exact).
+    Exact(Box<Rational>),
+    /// Not a valid number: the message.
+    Bad(Box<str>),
+}
+
+impl RawNum {
+    pub fn is_float(&self) -> bool {
+        matches!(self, RawNum::Float(_))
+    }
+    /// The number in the check's arithmetic, or the message saying why it is not one.
+    pub fn to_scalar<S: Scalar>(&self) -> std::result::Result<S, &str> {
+        Ok(match self {
+            RawNum::Int(i) if S::EXACT => {
+                S::from_num(&Num::Exact(Rational::from_integer((*i).into())))
+            }
+            RawNum::Int(i) => S::from_num(&Num::Float(*i as f64)),
+            RawNum::Float(f) => S::from_num(&Num::Float(*f)),
+            RawNum::Exact(r) if S::EXACT => S::from_num(&Num::Exact((**r).clone())),
+            RawNum::Exact(r) => S::from_num(&Num::Float(crate::num::rational_to_f64(r))),
+            RawNum::Bad(m) => return Err(m),
+        })
+    }
+}
 
 impl<'de> Deserialize<'de> for RawNum {
     fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
@@ -30,26 +60,31 @@ impl<'de> Deserialize<'de> for RawNum {
                 f.write_str("a number or a string \"p/q\"")
             }
             fn visit_u64<E: de::Error>(self, v: u64) -> std::result::Result<RawNum, E> {
-                Ok(RawNum(Ok(Num::Exact(Rational::from_integer(v.into())))))
+                Ok(match i64::try_from(v) {
+                    Ok(i) => RawNum::Int(i),
+                    Err(_) => RawNum::Exact(Box::new(Rational::from_integer(v.into()))),
+                })
             }
             fn visit_i64<E: de::Error>(self, v: i64) -> std::result::Result<RawNum, E> {
-                Ok(RawNum(Ok(Num::Exact(Rational::from_integer(v.into())))))
+                Ok(RawNum::Int(v))
             }
             fn visit_f64<E: de::Error>(self, v: f64) -> std::result::Result<RawNum, E> {
                 if v.is_finite() {
-                    Ok(RawNum(Ok(Num::Float(v))))
+                    Ok(RawNum::Float(v))
                 } else {
-                    Ok(RawNum(Err(format!("{v} is not a finite number"))))
+                    Ok(RawNum::Bad(format!("{v} is not a finite number").into()))
                 }
             }
             fn visit_str<E: de::Error>(self, v: &str) -> std::result::Result<RawNum, E> {
                 let low = v.trim().to_ascii_lowercase();
                 if ["nan", "inf", "+inf", "-inf", "infinity", "-infinity"].contains(&low.as_str()) {
-                    return Ok(RawNum(Err(format!(
-                        "`{v}`: NaN and infinities are not allowed"
-                    ))));
+                    let msg = format!("`{v}`: NaN and infinities are not allowed");
+                    return Ok(RawNum::Bad(msg.into()));
                 }
-                Ok(RawNum(Num::parse_str(v)))
+                Ok(match parse_rational(v) {
+                    Ok(r) => RawNum::Exact(Box::new(r)),
+                    Err(m) => RawNum::Bad(m.into()),
+                })
             }
         }
         d.deserialize_any(V)
@@ -60,8 +95,8 @@ impl<'de> Deserialize<'de> for RawNum {
 #[derive(Clone, Debug)]
 pub enum Ref {
     Index(u64),
-    Name(String),
-    Bad(String),
+    Name(Box<str>),
+    Bad(Box<str>),
 }
 
 impl<'de> Deserialize<'de> for Ref {
@@ -76,13 +111,13 @@ impl<'de> Deserialize<'de> for Ref {
                 Ok(Ref::Index(v))
             }
             fn visit_i64<E: de::Error>(self, v: i64) -> std::result::Result<Ref, E> {
-                Ok(Ref::Bad(format!("index {v} is negative")))
+                Ok(Ref::Bad(format!("index {v} is negative").into()))
             }
             fn visit_f64<E: de::Error>(self, v: f64) -> std::result::Result<Ref, E> {
-                Ok(Ref::Bad(format!("index {v} is not an integer")))
+                Ok(Ref::Bad(format!("index {v} is not an integer").into()))
             }
             fn visit_str<E: de::Error>(self, v: &str) -> std::result::Result<Ref, E> {
-                Ok(Ref::Name(v.to_string()))
+                Ok(Ref::Name(v.into()))
             }
         }
         d.deserialize_any(V)
@@ -90,11 +125,117 @@ impl<'de> Deserialize<'de> for Ref {
 }
 
 /// `"states": 5` or `"states": ["s0", ...]`.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(untagged)]
+#[derive(Clone, Debug)]
 pub enum Labels {
     Count(u64),
     Names(Vec<String>),
+}
+
+impl<'de> Deserialize<'de> for Labels {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = Labels;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a count or a list of names")
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> std::result::Result<Labels, E> {
+                Ok(Labels::Count(v))
+            }
+            fn visit_seq<A: de::SeqAccess<'de>>(
+                self,
+                mut seq: A,
+            ) -> std::result::Result<Labels, A::Error> {
+                let mut names = Vec::with_capacity(seq.size_hint().unwrap_or(0).min(1 << 16));
+                while let Some(n) = seq.next_element::<String>()? {
+                    names.push(n);
+                }
+                Ok(Labels::Names(names))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// A table with one row per state (`[[...], [...]]`), stored flat: one allocation for the cells,
+/// not one per row (a 10⁶-state fixture has 10⁶ rows in each of its tables).
+#[derive(Clone, Debug)]
+pub struct Rows<T> {
+    pub cells: Vec<T>,
+    /// Row `i` is `cells[ends[i-1]..ends[i]]` (`ends[-1] = 0`).
+    pub ends: Vec<usize>,
+}
+
+impl<T> Default for Rows<T> {
+    fn default() -> Self {
+        Rows {
+            cells: Vec::new(),
+            ends: Vec::new(),
+        }
+    }
+}
+
+impl<T> Rows<T> {
+    /// The number of rows.
+    pub fn len(&self) -> usize {
+        self.ends.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.ends.is_empty()
+    }
+    pub fn row(&self, i: usize) -> &[T] {
+        let start = if i == 0 { 0 } else { self.ends[i - 1] };
+        &self.cells[start..self.ends[i]]
+    }
+    pub fn iter(&self) -> impl Iterator<Item = &[T]> + '_ {
+        (0..self.len()).map(|i| self.row(i))
+    }
+}
+
+impl<'de, T: Deserialize<'de>> Deserialize<'de> for Rows<T> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct Outer<T>(std::marker::PhantomData<T>);
+        impl<'de, T: Deserialize<'de>> Visitor<'de> for Outer<T> {
+            type Value = Rows<T>;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("an array of rows")
+            }
+            fn visit_seq<A: de::SeqAccess<'de>>(
+                self,
+                mut seq: A,
+            ) -> std::result::Result<Rows<T>, A::Error> {
+                let mut rows = Rows::default();
+                while seq.next_element_seed(Row(&mut rows.cells))?.is_some() {
+                    rows.ends.push(rows.cells.len());
+                }
+                Ok(rows)
+            }
+        }
+        /// One row, appended to the cells (serde_path_to_error still tracks `[i][j]`).
+        struct Row<'a, T>(&'a mut Vec<T>);
+        impl<'de, T: Deserialize<'de>> de::DeserializeSeed<'de> for Row<'_, T> {
+            type Value = ();
+            fn deserialize<D: Deserializer<'de>>(self, d: D) -> std::result::Result<(), D::Error> {
+                d.deserialize_seq(self)
+            }
+        }
+        impl<'de, T: Deserialize<'de>> Visitor<'de> for Row<'_, T> {
+            type Value = ();
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a row (an array)")
+            }
+            fn visit_seq<A: de::SeqAccess<'de>>(
+                self,
+                mut seq: A,
+            ) -> std::result::Result<(), A::Error> {
+                while let Some(x) = seq.next_element::<T>()? {
+                    self.0.push(x);
+                }
+                Ok(())
+            }
+        }
+        d.deserialize_seq(Outer(std::marker::PhantomData))
+    }
 }
 
 /// `"uncertainty": {"kind": "bellman_gap", "f": [[...]], ...}` (Eq. 4).
@@ -103,7 +244,7 @@ pub enum Labels {
 pub struct RawUncertainty {
     pub kind: String,
     /// The value function `f(s,a)`, one row per state.
-    pub f: Vec<Vec<RawNum>>,
+    pub f: Rows<RawNum>,
     /// `"policy"` (default): `V(s') = Σ π(a'|s') f(s',a')`; `"max"`: `V(s') = max_a f(s',a)`.
     pub backup: Option<String>,
     /// `"known"` (default): `T` and `T̂` share `r`; `"empirical"`: `T̂` uses the dataset's mean reward.
@@ -130,6 +271,9 @@ impl<'de> Deserialize<'de> for RawUnvisited {
     }
 }
 
+/// `P(·|s,a)` as written: `[[s', p], ...]`.
+pub type Distribution = Vec<(Ref, RawNum)>;
+
 /// The fixture as written, before validation.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -140,14 +284,15 @@ pub struct RawFixture {
     pub gamma: RawNum,
     pub states: Labels,
     pub actions: Labels,
-    pub next: Option<Vec<Vec<Ref>>>,
-    pub transitions: Option<Vec<Vec<Vec<(Ref, RawNum)>>>>,
-    pub reward: Option<Vec<Vec<RawNum>>>,
+    pub next: Option<Rows<Ref>>,
+    /// Per state, per action, a distribution `[[s', p], ...]`.
+    pub transitions: Option<Rows<Distribution>>,
+    pub reward: Option<Rows<RawNum>>,
     #[serde(default)]
     pub dataset: Vec<(Ref, Ref, RawNum, Ref)>,
-    pub zeta: Option<Vec<Vec<RawNum>>>,
+    pub zeta: Option<Rows<RawNum>>,
     pub uncertainty: Option<RawUncertainty>,
-    pub policy: Vec<Vec<RawNum>>,
+    pub policy: Rows<RawNum>,
     pub threshold: Option<RawNum>,
     /// The trajectory length up to which Lemma 2 and Proposition 3 are checked.
     pub horizon: Option<u64>,
@@ -182,7 +327,11 @@ pub fn load(path: &Path) -> Result<AnyInstance> {
         .and_then(|s| s.to_str())
         .unwrap_or("fixture")
         .to_string();
-    parse(&text, &path.display().to_string(), &stem)
+    let file = path.display().to_string();
+    let raw = parse_raw(&text, &file)?;
+    // The text is not needed to validate: free it before the tables are built.
+    drop(text);
+    build_any(raw, &file, &stem)
 }
 
 /// Parses and validates fixture text; `file` names it in errors, `default_name` is used when the
@@ -194,14 +343,24 @@ pub fn parse(text: &str, file: &str, default_name: &str) -> Result<AnyInstance> 
 
 /// Stage one: JSON shape.
 pub fn parse_raw(text: &str, file: &str) -> Result<RawFixture> {
+    // Fast path: plain serde_json. Tracking the path of every value costs a third of the time of
+    // a large fixture, so it is done only to explain an error, by parsing again.
+    let mut de = serde_json::Deserializer::from_str(text);
+    if let Ok(raw) = RawFixture::deserialize(&mut de)
+        && de.end().is_ok()
+        && raw.format == FORMAT
+    {
+        return Ok(raw);
+    }
+    drop(de);
     // Check the format tag first, so a file of another format is named as such.
     let mut de = serde_json::Deserializer::from_str(text);
     match serde_path_to_error::deserialize::<_, RawFixture>(&mut de) {
         Ok(raw) => {
             de.end().map_err(|e| Error::Parse {
                 file: file.into(),
-                path: "(end)".into(),
-                msg: e.to_string(),
+                path: position(&e),
+                msg: "trailing characters after the fixture's JSON value".into(),
             })?;
             if raw.format != FORMAT {
                 return Err(Error::invalid(
@@ -237,6 +396,14 @@ pub fn parse_raw(text: &str, file: &str) -> Result<RawFixture> {
             }
             let path = e.path().to_string();
             let inner = e.into_inner();
+            if inner.is_syntax() || inner.is_eof() {
+                // Not a field's fault: name the position in the text.
+                return Err(Error::Parse {
+                    file: file.into(),
+                    path: position(&inner),
+                    msg: format!("invalid JSON: {}", strip_position(&inner)),
+                });
+            }
             Err(Error::Parse {
                 file: file.into(),
                 path: if path == "." { "(root)".into() } else { path },
@@ -246,26 +413,38 @@ pub fn parse_raw(text: &str, file: &str) -> Result<RawFixture> {
     }
 }
 
+/// `line L, column C` of a serde_json error.
+fn position(e: &serde_json::Error) -> String {
+    format!("line {}, column {}", e.line(), e.column())
+}
+
+/// A serde_json error's message without its trailing ` at line L column C`.
+fn strip_position(e: &serde_json::Error) -> String {
+    let full = e.to_string();
+    let suffix = format!(" at line {} column {}", e.line(), e.column());
+    full.strip_suffix(&suffix)
+        .map(str::to_string)
+        .unwrap_or(full)
+}
+
 /// Whether any number in the fixture is a float (then the check runs in `f64`).
 fn has_float(raw: &RawFixture) -> bool {
-    let f = |n: &RawNum| matches!(n.0, Ok(Num::Float(_)));
-    let rows = |m: &Option<Vec<Vec<RawNum>>>| m.iter().flatten().flatten().any(f);
+    let f = |n: &RawNum| n.is_float();
+    let rows = |m: &Option<Rows<RawNum>>| m.iter().any(|r| r.cells.iter().any(f));
     f(&raw.gamma)
         || raw
             .transitions
             .iter()
-            .flatten()
-            .flatten()
+            .flat_map(|t| &t.cells)
             .flatten()
             .any(|(_, p)| f(p))
         || rows(&raw.reward)
         || raw.dataset.iter().any(|t| f(&t.2))
         || rows(&raw.zeta)
         || raw.uncertainty.as_ref().is_some_and(|u| {
-            u.f.iter().flatten().any(f)
-                || matches!(&u.unvisited, Some(RawUnvisited::Value(v)) if f(v))
+            u.f.cells.iter().any(f) || matches!(&u.unvisited, Some(RawUnvisited::Value(v)) if f(v))
         })
-        || raw.policy.iter().flatten().any(f)
+        || raw.policy.cells.iter().any(f)
         || raw.threshold.as_ref().is_some_and(f)
 }
 
@@ -282,133 +461,262 @@ struct Ctx<'a> {
     file: &'a str,
 }
 
+/// Paths are formatted only on an error: a 10⁶-state fixture has 10⁷ cells.
 impl Ctx<'_> {
     fn err(&self, path: impl Into<String>, msg: impl Into<String>) -> Error {
         Error::invalid(self.file, path, msg)
     }
-    fn num<S: Scalar>(&self, n: &RawNum, path: &str) -> Result<S> {
-        match &n.0 {
-            Ok(v) => Ok(S::from_num(v)),
-            Err(m) => Err(self.err(path, m.clone())),
-        }
+    fn num<S: Scalar>(&self, n: &RawNum, path: impl FnOnce() -> String) -> Result<S> {
+        n.to_scalar().map_err(|m| self.err(path(), m))
     }
-    fn nonneg<S: Scalar>(&self, n: &RawNum, path: &str, what: &str) -> Result<S> {
-        let v: S = self.num(n, path)?;
+    fn nonneg<S: Scalar>(
+        &self,
+        n: &RawNum,
+        path: impl FnOnce() -> String,
+        what: &str,
+    ) -> Result<S> {
+        // The path is needed by at most one of the two errors.
+        let mut path = Some(path);
+        let mut take = || path.take().map_or_else(String::new, |p| p());
+        let v: S = self.num(n, &mut take)?;
         if v < S::zero() {
-            return Err(self.err(path, format!("{what} {} is negative", v.show())));
+            return Err(self.err(take(), format!("{what} {} is negative", v.show())));
         }
         Ok(v)
     }
-    fn resolve(&self, r: &Ref, names: &[String], path: &str, what: &str) -> Result<usize> {
+    fn resolve(
+        &self,
+        r: &Ref,
+        names: &Names,
+        path: impl FnOnce() -> String,
+        what: &str,
+    ) -> Result<usize> {
         match r {
             Ref::Index(i) => {
                 if (*i as usize) < names.len() && *i <= u32::MAX as u64 {
                     Ok(*i as usize)
                 } else {
                     Err(self.err(
-                        path,
+                        path(),
                         format!("{what} index {i} out of range (there are {})", names.len()),
                     ))
                 }
             }
             Ref::Name(n) => names
-                .iter()
-                .position(|x| x == n)
-                .ok_or_else(|| self.err(path, format!("unknown {what} `{n}`"))),
-            Ref::Bad(m) => Err(self.err(path, format!("{what}: {m}"))),
+                .find(n)
+                .ok_or_else(|| self.err(path(), format!("unknown {what} `{n}`"))),
+            Ref::Bad(m) => Err(self.err(path(), format!("{what}: {m}"))),
         }
     }
 }
 
-fn labels(l: &Labels, prefix: &str, ctx: &Ctx, field: &str) -> Result<Vec<String>> {
-    let names = match l {
+/// FNV-1a: the name table hashes 10⁶ short strings; SipHash's resistance to adversarial keys buys
+/// nothing for a local file (a collision attack only slows the lookup down).
+#[derive(Default)]
+struct Fnv(u64);
+
+impl std::hash::Hasher for Fnv {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        let mut h = if self.0 == 0 {
+            0xcbf2_9ce4_8422_2325
+        } else {
+            self.0
+        };
+        for &b in bytes {
+            h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+        }
+        self.0 = h;
+    }
+}
+
+type NameMap<'r> = HashMap<&'r str, usize, std::hash::BuildHasherDefault<Fnv>>;
+
+/// State or action labels, with a constant-time lookup by name (a fixture of 10⁶ named states
+/// makes 10⁶ lookups; a linear search would be quadratic).
+struct Names<'r> {
+    list: Vec<String>,
+    /// Explicit names: name → index. `None` for a count, whose names are `{prefix}{i}`.
+    index: Option<NameMap<'r>>,
+    prefix: &'static str,
+}
+
+impl Names<'_> {
+    fn len(&self) -> usize {
+        self.list.len()
+    }
+    fn find(&self, name: &str) -> Option<usize> {
+        match &self.index {
+            Some(m) => m.get(name).copied(),
+            None => {
+                let i: usize = name.strip_prefix(self.prefix)?.parse().ok()?;
+                (i < self.list.len() && self.list[i] == name).then_some(i)
+            }
+        }
+    }
+}
+
+fn labels<'r>(l: &'r Labels, prefix: &'static str, ctx: &Ctx, field: &str) -> Result<Names<'r>> {
+    let (list, index) = match l {
         Labels::Count(n) => {
             if *n > u32::MAX as u64 {
                 return Err(ctx.err(field, format!("{n} is too many")));
             }
-            (0..*n).map(|i| format!("{prefix}{i}")).collect::<Vec<_>>()
+            (
+                (0..*n).map(|i| format!("{prefix}{i}")).collect::<Vec<_>>(),
+                None,
+            )
         }
-        Labels::Names(v) => v.clone(),
+        Labels::Names(v) => {
+            let mut seen = NameMap::with_capacity_and_hasher(v.len(), Default::default());
+            for (i, n) in v.iter().enumerate() {
+                if let Some(j) = seen.insert(n.as_str(), i) {
+                    return Err(ctx.err(
+                        format!("{field}[{i}]"),
+                        format!("duplicate name `{n}` (also at {field}[{j}])"),
+                    ));
+                }
+            }
+            (v.clone(), Some(seen))
+        }
     };
-    if names.is_empty() {
+    if list.is_empty() {
         return Err(ctx.err(field, "must not be empty"));
     }
-    if let Labels::Names(v) = l {
-        let mut seen = std::collections::HashMap::new();
-        for (i, n) in v.iter().enumerate() {
-            if let Some(j) = seen.insert(n.as_str(), i) {
-                return Err(ctx.err(
-                    format!("{field}[{i}]"),
-                    format!("duplicate name `{n}` (also at {field}[{j}])"),
-                ));
-            }
-        }
-    }
-    Ok(names)
+    Ok(Names {
+        list,
+        index,
+        prefix,
+    })
 }
 
-fn check_len<T>(v: &[T], n: usize, path: &str, what: &str, ctx: &Ctx) -> Result<()> {
-    if v.len() != n {
-        return Err(ctx.err(
-            path,
-            format!("has {} entries, expected {n} ({what})", v.len()),
-        ));
+/// `has 3 entries, expected 2 (one entry per action)`.
+fn len_msg(len: usize, expected: u64, what: &str) -> String {
+    let noun = if len == 1 { "entry" } else { "entries" };
+    format!("has {len} {noun}, expected {expected} ({what})")
+}
+
+fn check_len(
+    len: usize,
+    n: usize,
+    path: impl FnOnce() -> String,
+    what: &str,
+    ctx: &Ctx,
+) -> Result<()> {
+    if len != n {
+        return Err(ctx.err(path(), len_msg(len, n as u64, what)));
     }
     Ok(())
 }
 
 /// Reads an `n × m` table of numbers.
 fn table<S: Scalar>(
-    rows: &[Vec<RawNum>],
+    rows: &Rows<RawNum>,
     n: usize,
     m: usize,
     field: &str,
     ctx: &Ctx,
     nonneg: Option<&str>,
 ) -> Result<Vec<S>> {
-    check_len(rows, n, field, "one row per state", ctx)?;
+    check_len(rows.len(), n, || field.into(), "one row per state", ctx)?;
     let mut out = Vec::with_capacity(n * m);
     for (s, row) in rows.iter().enumerate() {
-        let p = format!("{field}[{s}]");
-        check_len(row, m, &p, "one entry per action", ctx)?;
+        check_len(
+            row.len(),
+            m,
+            || format!("{field}[{s}]"),
+            "one entry per action",
+            ctx,
+        )?;
         for (a, x) in row.iter().enumerate() {
-            let q = format!("{field}[{s}][{a}]");
+            let q = || format!("{field}[{s}][{a}]");
             out.push(match nonneg {
-                Some(w) => ctx.nonneg(x, &q, w)?,
-                None => ctx.num(x, &q)?,
+                Some(w) => ctx.nonneg(x, q, w)?,
+                None => ctx.num(x, q)?,
             });
         }
     }
     Ok(out)
 }
 
-fn check_sums_to_one<S: Scalar>(sum: &S, path: &str, ctx: &Ctx, what: &str) -> Result<()> {
+fn check_sums_to_one<S: Scalar>(
+    sum: &S,
+    path: impl FnOnce() -> String,
+    ctx: &Ctx,
+    what: &str,
+) -> Result<()> {
     let ok = if S::EXACT {
         *sum == S::one()
     } else {
         (sum.as_f64() - 1.0).abs() <= 1e-9
     };
     if !ok {
-        return Err(ctx.err(path, format!("{what} sum to {}", sum.show())));
+        return Err(ctx.err(
+            path(),
+            if S::EXACT {
+                format!("{what} sum to {}", sum.show())
+            } else {
+                // `show` rounds to 7 digits, which can print a sum that is off by 1e-7 as 1.
+                format!("{what} sum to {} (more than 1e-9 from 1)", sum.as_f64())
+            },
+        ));
     }
     Ok(())
 }
 
 /// Validates a raw fixture and builds the instance.
-pub fn build<S: Scalar>(raw: RawFixture, file: &str, default_name: &str) -> Result<Instance<S>> {
+pub fn build<S: Scalar>(
+    mut raw: RawFixture,
+    file: &str,
+    default_name: &str,
+) -> Result<Instance<S>> {
     let ctx = Ctx { file };
-    let gamma: S = ctx.num(&raw.gamma, "gamma")?;
+    let gamma: S = ctx.num(&raw.gamma, || "gamma".into())?;
     if gamma < S::zero() || gamma >= S::one() {
         return Err(ctx.err("gamma", format!("γ = {} is outside [0, 1)", gamma.show())));
     }
+    // A count allocates one name per state (action): check it against `policy`, which must have
+    // one row per state and one entry per action, first, so `"states": 1000000000` fails at once.
+    if let Labels::Count(k) = raw.states
+        && k <= u32::MAX as u64
+        && k as usize > raw.policy.len()
+    {
+        let msg = len_msg(raw.policy.len(), k, "one row per state");
+        return Err(ctx.err("policy", msg));
+    }
     let states = labels(&raw.states, "s", &ctx, "states")?;
+    if let Labels::Count(k) = raw.actions
+        && k <= u32::MAX as u64
+    {
+        let rows = raw.policy.len();
+        check_len(
+            rows,
+            states.len(),
+            || "policy".into(),
+            "one row per state",
+            &ctx,
+        )?;
+        if let Some((s, row)) = raw
+            .policy
+            .iter()
+            .enumerate()
+            .find(|(_, r)| r.len() < k as usize)
+        {
+            let msg = len_msg(row.len(), k, "one entry per action");
+            return Err(ctx.err(format!("policy[{s}]"), msg));
+        }
+    }
     let actions = labels(&raw.actions, "a", &ctx, "actions")?;
     let (n, m) = (states.len(), actions.len());
     if n.checked_mul(m).is_none_or(|k| k > u32::MAX as usize) {
         return Err(ctx.err("states", "the state-action table is too large"));
     }
 
-    let mdp = match (&raw.next, &raw.transitions) {
+    // Each raw table is taken out of `raw` and dropped once converted, to bound the peak memory.
+    let (next, transitions) = (raw.next.take(), raw.transitions.take());
+    let mdp = match (&next, &transitions) {
         (Some(_), Some(_)) => {
             return Err(ctx.err(
                 "transitions",
@@ -422,13 +730,14 @@ pub fn build<S: Scalar>(raw: RawFixture, file: &str, default_name: &str) -> Resu
             ));
         }
         (Some(next), None) => {
-            check_len(next, n, "next", "one row per state", &ctx)?;
+            check_len(next.len(), n, || "next".into(), "one row per state", &ctx)?;
             let mut tab = Vec::with_capacity(n * m);
             for (s, row) in next.iter().enumerate() {
-                let p = format!("next[{s}]");
-                check_len(row, m, &p, "one successor per action", &ctx)?;
+                let p = || format!("next[{s}]");
+                check_len(row.len(), m, p, "one successor per action", &ctx)?;
                 for (a, r) in row.iter().enumerate() {
-                    tab.push(ctx.resolve(r, &states, &format!("next[{s}][{a}]"), "state")? as u32);
+                    let p = || format!("next[{s}][{a}]");
+                    tab.push(ctx.resolve(r, &states, p, "state")? as u32);
                 }
             }
             let reward = raw
@@ -436,41 +745,57 @@ pub fn build<S: Scalar>(raw: RawFixture, file: &str, default_name: &str) -> Resu
                 .as_ref()
                 .map(|r| table(r, n, m, "reward", &ctx, None))
                 .transpose()?;
-            TabularMdp::deterministic(states.clone(), actions.clone(), gamma.clone(), tab, reward)
+            TabularMdp::deterministic(
+                states.list.clone(),
+                actions.list.clone(),
+                gamma.clone(),
+                tab,
+                reward,
+            )
         }
         (None, Some(tr)) => {
-            check_len(tr, n, "transitions", "one row per state", &ctx)?;
+            check_len(
+                tr.len(),
+                n,
+                || "transitions".into(),
+                "one row per state",
+                &ctx,
+            )?;
             let mut rows = Vec::with_capacity(n * m);
             for (s, row) in tr.iter().enumerate() {
                 check_len(
-                    row,
+                    row.len(),
                     m,
-                    &format!("transitions[{s}]"),
+                    || format!("transitions[{s}]"),
                     "one distribution per action",
                     &ctx,
                 )?;
                 for (a, dist) in row.iter().enumerate() {
-                    let p = format!("transitions[{s}][{a}]");
+                    let p = || format!("transitions[{s}][{a}]");
                     if dist.is_empty() {
-                        return Err(ctx.err(&p, "empty distribution"));
+                        return Err(ctx.err(p(), "empty distribution"));
                     }
                     let mut acc: Vec<(u32, S)> = Vec::with_capacity(dist.len());
                     let mut sum = S::zero();
                     for (k, (t, pr)) in dist.iter().enumerate() {
-                        let t = ctx.resolve(t, &states, &format!("{p}[{k}][0]"), "state")? as u32;
-                        let pr: S = ctx.nonneg(pr, &format!("{p}[{k}][1]"), "probability")?;
+                        let t = ctx.resolve(t, &states, || format!("{}[{k}][0]", p()), "state")?;
+                        let pr: S = ctx.nonneg(pr, || format!("{}[{k}][1]", p()), "probability")?;
                         sum += &pr;
                         if pr > S::zero() {
-                            if let Some(e) = acc.iter_mut().find(|e| e.0 == t) {
-                                e.1 += &pr;
-                            } else {
-                                acc.push((t, pr));
-                            }
+                            acc.push((t as u32, pr));
                         }
                     }
-                    check_sums_to_one(&sum, &p, &ctx, "probabilities")?;
+                    check_sums_to_one(&sum, p, &ctx, "probabilities")?;
+                    // Merge repeated successors (sort, then sum runs: no quadratic search).
                     acc.sort_by_key(|e| e.0);
-                    rows.push(acc);
+                    let mut merged: Vec<(u32, S)> = Vec::with_capacity(acc.len());
+                    for (t, pr) in acc {
+                        match merged.last_mut() {
+                            Some(e) if e.0 == t => e.1 += &pr,
+                            _ => merged.push((t, pr)),
+                        }
+                    }
+                    rows.push(merged);
                 }
             }
             let reward = raw
@@ -478,23 +803,31 @@ pub fn build<S: Scalar>(raw: RawFixture, file: &str, default_name: &str) -> Resu
                 .as_ref()
                 .map(|r| table(r, n, m, "reward", &ctx, None))
                 .transpose()?;
-            TabularMdp::stochastic(states.clone(), actions.clone(), gamma.clone(), rows, reward)
+            TabularMdp::stochastic(
+                states.list.clone(),
+                actions.list.clone(),
+                gamma.clone(),
+                rows,
+                reward,
+            )
         }
     };
 
+    drop((next, transitions));
+
     let mut dataset = Vec::with_capacity(raw.dataset.len());
     for (i, (s, a, r, s2)) in raw.dataset.iter().enumerate() {
-        let s = ctx.resolve(s, &states, &format!("dataset[{i}][0]"), "state")?;
-        let a = ctx.resolve(a, &actions, &format!("dataset[{i}][1]"), "action")?;
-        let r: S = ctx.num(r, &format!("dataset[{i}][2]"))?;
-        let s2 = ctx.resolve(s2, &states, &format!("dataset[{i}][3]"), "state")?;
+        let s = ctx.resolve(s, &states, || format!("dataset[{i}][0]"), "state")?;
+        let a = ctx.resolve(a, &actions, || format!("dataset[{i}][1]"), "action")?;
+        let r: S = ctx.num(r, || format!("dataset[{i}][2]"))?;
+        let s2 = ctx.resolve(s2, &states, || format!("dataset[{i}][3]"), "state")?;
         if let Some(t) = mdp.next(s, a) {
             if t != s2 {
                 return Err(ctx.err(
                     format!("dataset[{i}][3]"),
                     format!(
                         "successor `{}` contradicts the deterministic M({}, {}) = `{}`",
-                        states[s2], states[s], actions[a], states[t]
+                        states.list[s2], states.list[s], actions.list[a], states.list[t]
                     ),
                 ));
             }
@@ -503,20 +836,22 @@ pub fn build<S: Scalar>(raw: RawFixture, file: &str, default_name: &str) -> Resu
                 format!("dataset[{i}][3]"),
                 format!(
                     "successor `{}` has probability 0 under P(·|{}, {})",
-                    states[s2], states[s], actions[a]
+                    states.list[s2], states.list[s], actions.list[a]
                 ),
             ));
         }
         dataset.push(Sample { s, a, r, next: s2 });
     }
 
+    raw.dataset = Vec::new();
     let probs = table::<S>(&raw.policy, n, m, "policy", &ctx, Some("probability"))?;
+    raw.policy = Rows::default();
     for s in 0..n {
         let mut sum = S::zero();
         for a in 0..m {
             sum += &probs[s * m + a];
         }
-        check_sums_to_one(&sum, &format!("policy[{s}]"), &ctx, "probabilities")?;
+        check_sums_to_one(&sum, || format!("policy[{s}]"), &ctx, "probabilities")?;
     }
     let policy = Policy {
         n_actions: m,
@@ -524,7 +859,7 @@ pub fn build<S: Scalar>(raw: RawFixture, file: &str, default_name: &str) -> Resu
     };
 
     let threshold = match &raw.threshold {
-        Some(t) => Some(ctx.num::<S>(t, "threshold")?),
+        Some(t) => Some(ctx.num::<S>(t, || "threshold".into())?),
         None => None,
     };
     let dataset_states = match &raw.dataset_states {
@@ -543,7 +878,8 @@ pub fn build<S: Scalar>(raw: RawFixture, file: &str, default_name: &str) -> Resu
         h => h.map(|h| h as usize),
     };
 
-    let (zeta, zeta_source) = match (&raw.zeta, &raw.uncertainty) {
+    let zeta_raw = raw.zeta.take();
+    let (zeta, zeta_source) = match (&zeta_raw, &raw.uncertainty) {
         (Some(_), Some(_)) => {
             return Err(ctx.err(
                 "uncertainty",
@@ -597,7 +933,7 @@ pub fn build<S: Scalar>(raw: RawFixture, file: &str, default_name: &str) -> Resu
                 match &u.unvisited {
                     None | Some(RawUnvisited::ZeroModel) => uncertainty::Unvisited::ZeroModel,
                     Some(RawUnvisited::Value(v)) => uncertainty::Unvisited::Value(
-                        ctx.nonneg::<S>(v, "uncertainty.unvisited", "ζ")?,
+                        ctx.nonneg::<S>(v, || "uncertainty.unvisited".into(), "ζ")?,
                     ),
                 };
             let spec = uncertainty::BellmanGap {
@@ -610,6 +946,7 @@ pub fn build<S: Scalar>(raw: RawFixture, file: &str, default_name: &str) -> Resu
             (z, spec.source())
         }
     };
+    drop(zeta_raw);
 
     Ok(Instance {
         name: raw.name.clone().unwrap_or_else(|| default_name.to_string()),

@@ -329,13 +329,31 @@ impl<S: Scalar> Instance<S> {
 /// `ζ(s,π) = Σ_a π(a|s) ζ(s,a)`.
 pub fn zeta_pi<S: Scalar>(policy: &Policy<S>, zeta: &[S], n_states: usize) -> Vec<S> {
     let m = policy.n_actions;
-    (0..n_states)
-        .map(|s| {
+    if m == 0 {
+        return vec![S::zero(); n_states];
+    }
+    let (probs, zeta) = (&policy.probs[..n_states * m], &zeta[..n_states * m]);
+    // Row slices instead of `s * m + a` indexing: no bounds checks in the inner loop.
+    probs
+        .chunks_exact(m)
+        .zip(zeta.chunks_exact(m))
+        .map(|(pr, ze)| {
             let mut acc = S::zero();
-            for a in 0..m {
-                let p = &policy.probs[s * m + a];
-                if *p > S::zero() {
-                    acc += &(p.clone() * zeta[s * m + a].clone());
+            for (p, z) in pr.iter().zip(ze) {
+                if S::EXACT {
+                    // Rationals: skip the zero terms (a product and a sum of big integers each).
+                    if *p > S::zero() {
+                        acc += &(p.clone() * z.clone());
+                    }
+                } else {
+                    // f64: the same sum without a branch the random supports would mispredict
+                    // (`acc` is never -0, so adding +0 for an action outside the support is exact).
+                    let term = std::hint::select_unpredictable(
+                        *p > S::zero(),
+                        p.clone() * z.clone(),
+                        S::zero(),
+                    );
+                    acc += &term;
                 }
             }
             acc

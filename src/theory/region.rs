@@ -37,19 +37,22 @@ impl<S: Scalar> Region<S> {
 
 /// Definition 1 (Eq. 2): computes `G_f(π)` from `ζ(s,π)` and the threshold `c`.
 pub fn reliable_region<S: Scalar>(zeta_pi: Vec<S>, threshold: S, tol: f64) -> Region<S> {
-    let member: Vec<Tri> = zeta_pi.iter().map(|z| z.leq(&threshold, tol)).collect();
-    let pick = |t: Tri| {
-        member
-            .iter()
-            .enumerate()
-            .filter(|(_, m)| **m == t)
-            .map(|(s, _)| s)
-            .collect()
-    };
+    // One pass over the states (this runs on every check of a 10⁶-state instance).
+    let mut member = Vec::with_capacity(zeta_pi.len());
+    let (mut inside, mut outside, mut undecided) = (Vec::new(), Vec::new(), Vec::new());
+    for (s, z) in zeta_pi.iter().enumerate() {
+        let t = z.leq(&threshold, tol);
+        member.push(t);
+        match t {
+            Tri::True => inside.push(s),
+            Tri::False => outside.push(s),
+            Tri::Unknown => undecided.push(s),
+        }
+    }
     Region {
-        inside: pick(Tri::True),
-        outside: pick(Tri::False),
-        undecided: pick(Tri::Unknown),
+        inside,
+        outside,
+        undecided,
         threshold,
         zeta_pi,
         member,

@@ -48,18 +48,17 @@ pub fn check_reliable<S: Scalar>(
         .collect();
 
     // Falsification: from starts surely in G, a state surely outside.
-    let (order, parent, _) = bfs(mdp, policy, &starts_sure);
+    let (order, parent, seen) = bfs(mdp, policy, &starts_sure);
     let exit = order
         .iter()
         .find(|&&s| g.member[s] == Tri::False)
         .map(|&s| path_to(&parent, s, &g.zeta_pi));
 
     // Verification: from every start that may be in G, only states surely inside.
-    let (order, parent) = if starts.len() == starts_sure.len() {
-        (order, parent)
+    let (order, parent, seen) = if starts.len() == starts_sure.len() {
+        (order, parent, seen)
     } else {
-        let (o, p, _) = bfs(mdp, policy, &starts);
-        (o, p)
+        bfs(mdp, policy, &starts)
     };
     let undecided_exit = if exit.is_none() {
         order
@@ -76,8 +75,19 @@ pub fn check_reliable<S: Scalar>(
     } else {
         Tri::True
     };
-    let mut reachable = order;
-    reachable.sort_unstable();
+    // Sorted by a scan of the visited marks: O(|S|), where sorting the BFS order is O(k log k).
+    let reachable: Vec<usize> = if order.len().saturating_mul(16) < seen.len() {
+        let mut r = order;
+        r.sort_unstable();
+        r
+    } else {
+        drop(order);
+        seen.iter()
+            .enumerate()
+            .filter(|(_, v)| **v)
+            .map(|(s, _)| s)
+            .collect()
+    };
 
     let per_start = if starts.len().saturating_mul(mdp.n_states) <= per_start_limit {
         Some(
