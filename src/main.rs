@@ -176,7 +176,23 @@ fn check<S: Scalar>(mut inst: Instance<S>, o: &Opts) -> anyhow::Result<u8> {
         },
     );
     match &o.output {
-        Some(p) => write_atomic(p, text.as_bytes())?,
+        Some(p) => {
+            write_atomic(p, text.as_bytes())?;
+            // Re-check what landed on disk: the same bytes, and (for JSON) a certificate again.
+            let back = std::fs::read(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+            if back != text.as_bytes() {
+                anyhow::bail!(
+                    "{}: the written certificate does not read back identically",
+                    p.display()
+                );
+            }
+            if matches!(o.format, Format::Json) {
+                let v: serde_json::Value = serde_json::from_slice(&back)?;
+                if v.get("format").and_then(|f| f.as_str()) != Some(luc::certificate::FORMAT) {
+                    anyhow::bail!("{}: the written file is not a certificate", p.display());
+                }
+            }
+        }
         None => {
             let mut out = std::io::stdout().lock();
             // A closed pipe (e.g. `| head`) is not an error of the check.

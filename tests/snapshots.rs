@@ -93,3 +93,23 @@ fn teaching_verdicts() {
         );
     }
 }
+
+/// The literal Theorem 1 is refuted under both readings of "s ∈ D" by `thm1-gap` (its dataset tuple
+/// is a self-loop, so the successors add no state).
+#[test]
+fn thm1_gap_refutes_under_both_readings() {
+    use luc::mdp::DatasetStates;
+    use luc::mdp::fixture::AnyInstance;
+    let text = luc::examples::get("thm1-gap").unwrap();
+    let AnyInstance::Exact(mut i) = fixture::parse(text, "thm1-gap", "thm1-gap").unwrap() else {
+        panic!("thm1-gap should be exact")
+    };
+    for reading in [DatasetStates::First, DatasetStates::FirstAndNext] {
+        i.dataset_states = reading;
+        let r = luc::certificate::certify(&i, &Settings::default()).unwrap();
+        let lit = &r.certificate.claims["thm1.literal"];
+        assert_eq!(lit.holds, Some(false), "{reading:?}");
+        assert!(lit.counterexample, "{reading:?}");
+        assert_eq!(r.certificate.model.dataset_states, reading.name());
+    }
+}
