@@ -167,9 +167,16 @@ pub trait Scalar:
     fn show(&self) -> String;
     /// Three-valued `self ≤ other` within `tol` (ignored in exact mode).
     fn leq(&self, other: &Self, tol: f64) -> Tri;
-    /// Three-valued `self == other` within `tol`.
-    fn eq_tol(&self, other: &Self, tol: f64) -> Tri {
-        self.leq(other, tol).and(other.leq(self, tol))
+    /// Equality of two computations of the same quantity (an identity): exact in rational mode;
+    /// in f64, true when `|a − b| ≤ tol · max(1, |a|, |b|)` (ε-correct), false otherwise. Unlike
+    /// [`Scalar::leq`] it is never unknown: rounding is the only way two sides of an identity
+    /// can differ by less than the tolerance.
+    fn identity_eq(&self, other: &Self, tol: f64) -> Tri {
+        if Self::EXACT {
+            return Tri::from_bool(self == other);
+        }
+        let (a, b) = (self.as_f64(), other.as_f64());
+        Tri::from_bool((a - b).abs() <= tol * 1f64.max(a.abs()).max(b.abs()))
     }
     /// `γ^k`.
     fn powi(&self, k: usize) -> Self {
@@ -289,6 +296,18 @@ mod tests {
         assert_eq!(0.3f64.leq(&0.3, 1e-9), Tri::True);
         assert_eq!(0.3f64.leq(&(0.1 + 0.2), 1e-9), Tri::Unknown);
         assert_eq!(0.3f64.leq(&0.3, 0.0), Tri::True);
+    }
+
+    #[test]
+    fn identities_compare_with_a_relative_tolerance() {
+        assert_eq!((0.1f64 + 0.2).identity_eq(&0.3, 1e-9), Tri::True);
+        assert_eq!(1e12f64.identity_eq(&(1e12 + 1.0), 1e-9), Tri::True);
+        assert_eq!(1.0f64.identity_eq(&1.001, 1e-9), Tri::False);
+        let (a, b) = (
+            parse_rational("1/3").unwrap(),
+            parse_rational("333333333/1000000000").unwrap(),
+        );
+        assert_eq!(a.identity_eq(&b, 1e-3), Tri::False);
     }
 
     #[test]

@@ -131,7 +131,7 @@ impl<S: Scalar> Walk<'_, S> {
         // Path identity: Σ_{t'<t}[γ^{t'+1}ζ_{t'+1} − γ^{t'}ζ_{t'}] + ζ₀ = γ^t ζ_t.
         let lhs = tel.clone() + self.zeta0.clone();
         let rhs = self.gpow[t].clone() * z.clone();
-        let v = lhs.eq_tol(&rhs, self.tol);
+        let v = lhs.identity_eq(&rhs, self.tol);
         self.paths_checked += 1;
         if v != Tri::True && self.failures.len() < 20 {
             self.failures.push(Lemma2Failure {
@@ -240,7 +240,7 @@ pub fn check_lemma2<S: Scalar>(
                     continue;
                 }
                 let lhs = w.e_tel[t].clone() / denom;
-                let v = lhs.eq_tol(&rhs, tol);
+                let v = lhs.identity_eq(&rhs, tol);
                 out.expectation_identities_checked += 1;
                 if v != Tri::True && out.failures.len() < 40 {
                     out.failures.push(Lemma2Failure {

@@ -190,7 +190,7 @@ pub fn check_prop3<S: Scalar>(
             let big_t = t + 1;
             let rhs = (S::one() - g1.clone()) / one_minus_g.clone() * best.clone();
             let vb = lhs.leq(&rhs, tol);
-            let vi = lhs.eq_tol(&ident, tol);
+            let vi = lhs.identity_eq(&ident, tol);
             identity = identity.and(vi);
             bound = bound.and(vb);
             if closed {
