@@ -13,6 +13,10 @@ pub const TEACH: &[(&str, &str)] = &[
     ),
     ("thm1-gap", include_str!("../fixtures/teach/thm1-gap.json")),
     (
+        "thm1-gap-bellman",
+        include_str!("../fixtures/teach/thm1-gap-bellman.json"),
+    ),
+    (
         "stochastic-support",
         include_str!("../fixtures/teach/stochastic-support.json"),
     ),

@@ -3,8 +3,8 @@
 //! Every checker in [`crate::theory`] is generic over [`Scalar`]. A fixture whose numbers are all
 //! integers or `"p/q"` strings is decided in [`Rational`] arithmetic, where every comparison is exact
 //! and no verdict is ever undecided. A fixture with a non-integer JSON number is decided in `f64`, and
-//! a comparison `a ≤ b` is three-valued ([`Tri`]): true when `a ≤ b - tol` or `a == b` bit for bit,
-//! false when `a > b + tol`, unknown in between.
+//! a comparison `a ≤ b` is three-valued ([`Tri`]): with `t = tol · max(1, |a|, |b|)`, true when
+//! `a ≤ b − t` or `a == b` bit for bit, false when `a > b + t`, unknown in between.
 
 use num_bigint::BigInt;
 use num_rational::BigRational;
@@ -168,15 +168,18 @@ pub trait Scalar:
     /// Three-valued `self ≤ other` within `tol` (ignored in exact mode).
     fn leq(&self, other: &Self, tol: f64) -> Tri;
     /// Equality of two computations of the same quantity (an identity): exact in rational mode;
-    /// in f64, true when `|a − b| ≤ tol · max(1, |a|, |b|)` (ε-correct), false otherwise. Unlike
-    /// [`Scalar::leq`] it is never unknown: rounding is the only way two sides of an identity
-    /// can differ by less than the tolerance.
+    /// in f64, true when `|a − b| ≤ tol · max(1, |a|, |b|)` (ε-correct) and *unknown* otherwise:
+    /// floating point cannot refute an identity, only fail to confirm it.
     fn identity_eq(&self, other: &Self, tol: f64) -> Tri {
         if Self::EXACT {
             return Tri::from_bool(self == other);
         }
         let (a, b) = (self.as_f64(), other.as_f64());
-        Tri::from_bool((a - b).abs() <= tol * 1f64.max(a.abs()).max(b.abs()))
+        if (a - b).abs() <= tol * 1f64.max(a.abs()).max(b.abs()) {
+            Tri::True
+        } else {
+            Tri::Unknown
+        }
     }
     /// `γ^k`.
     fn powi(&self, k: usize) -> Self {
@@ -216,10 +219,12 @@ impl Scalar for f64 {
             s
         }
     }
+    /// The tolerance is relative to the magnitudes: `tol · max(1, |a|, |b|)`.
     fn leq(&self, other: &f64, tol: f64) -> Tri {
-        if self == other || *self <= *other - tol {
+        let t = tol * 1f64.max(self.abs()).max(other.abs());
+        if self == other || *self <= *other - t {
             Tri::True
-        } else if *self > *other + tol {
+        } else if *self > *other + t {
             Tri::False
         } else {
             Tri::Unknown
@@ -302,7 +307,12 @@ mod tests {
     fn identities_compare_with_a_relative_tolerance() {
         assert_eq!((0.1f64 + 0.2).identity_eq(&0.3, 1e-9), Tri::True);
         assert_eq!(1e12f64.identity_eq(&(1e12 + 1.0), 1e-9), Tri::True);
-        assert_eq!(1.0f64.identity_eq(&1.001, 1e-9), Tri::False);
+        assert_eq!(1.0f64.identity_eq(&1.001, 1e-9), Tri::Unknown);
+        // The comparison tolerance scales with the magnitudes.
+        assert_eq!(
+            (-270999999.9999999f64).leq(&-270999999.99999994, 1e-9),
+            Tri::Unknown
+        );
         let (a, b) = (
             parse_rational("1/3").unwrap(),
             parse_rational("333333333/1000000000").unwrap(),

@@ -20,10 +20,11 @@ const CLAIMS: [&str; 10] = [
     "prop1.existence",
 ];
 
-const BUILT_IN: [&str; 8] = [
+const BUILT_IN: [&str; 9] = [
     "figure1-lyapunov",
     "figure1-myopic",
     "thm1-gap",
+    "thm1-gap-bellman",
     "stochastic-support",
     "no-reliable-policy",
     "vacuous-region",
@@ -101,7 +102,7 @@ fn check_without_argument_prints_the_default_markdown_certificate() {
 }
 
 #[test]
-fn fixtures_lists_the_eight_built_in_examples() {
+fn fixtures_lists_the_nine_built_in_examples() {
     let o = luc(&["fixtures"]);
     expect_code(&o, 0, "luc fixtures");
     let out = stdout(&o);

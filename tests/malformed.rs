@@ -37,6 +37,11 @@ const CASES: &[(&str, &str, Msg)] = &[
         Exact("invalid type: string \"b\", expected a row (an array) at line 6 column 26"),
     ),
     (
+        "control-char-name",
+        "states[1]",
+        Exact("name \"b\\nc\" is empty or has a control character"),
+    ),
+    (
         "wrong-type-states",
         "states",
         Exact(

@@ -24,6 +24,15 @@ fn list(names: &[String], v: &[usize]) -> String {
     format!("{{{}}}", s.join(", "))
 }
 
+/// Names as they may appear inside Markdown tables and code spans (`|` would end a cell, a
+/// backtick the span; control characters are rejected when the fixture is read).
+fn escape_all(names: &[String]) -> Vec<String> {
+    names
+        .iter()
+        .map(|n| n.replace('|', "\\|").replace('`', "'"))
+        .collect()
+}
+
 fn verdict(holds: Option<bool>, status: &str) -> &'static str {
     match (holds, status) {
         (Some(true), _) => "✅ holds",
@@ -43,9 +52,7 @@ fn tri(t: Tri) -> &'static str {
 }
 
 /// `s0 --a--> s1 …` with ζ(s,π) under each state.
-fn trajectory<S: Scalar>(inst: &Instance<S>, t: &Trajectory<S>, c: &S) -> String {
-    let sn = &inst.mdp.state_names;
-    let an = &inst.mdp.action_names;
+fn trajectory<S: Scalar>(sn: &[String], an: &[String], t: &Trajectory<S>, c: &S) -> String {
     let mut out = String::new();
     for (i, &s) in t.states.iter().enumerate() {
         if i > 0 {
@@ -73,8 +80,8 @@ fn trajectory<S: Scalar>(inst: &Instance<S>, t: &Trajectory<S>, c: &S) -> String
 pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
     let cert = &r.certificate;
     let m = &cert.model;
-    let sn = &m.state_names;
-    let an = &m.action_names;
+    let sn = &escape_all(&m.state_names);
+    let an = &escape_all(&m.action_names);
     let c = inst.threshold.clone().unwrap_or_else(S::zero);
     let mut o = String::new();
     let _ = writeln!(o, "# Certificate: {}\n", cert.fixture);
@@ -177,13 +184,13 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
     );
     if let Some(t) = &r.def2.exit {
         let _ = writeln!(o, "\nA shortest trajectory from D ∩ G out of G:\n");
-        o.push_str(&trajectory(inst, t, &c));
+        o.push_str(&trajectory(sn, an, t, &c));
     } else if let Some(t) = &r.def2.undecided_exit {
         let _ = writeln!(
             o,
             "\nA shortest trajectory to a state within tolerance of c:\n"
         );
-        o.push_str(&trajectory(inst, t, &c));
+        o.push_str(&trajectory(sn, an, t, &c));
     }
 
     let _ = writeln!(

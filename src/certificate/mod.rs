@@ -285,14 +285,25 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
     let mut l2 = Claim::new(
         "Risk(π)|_{s₀,a₀} = sup_T E[ζ_T/ζ₀] = sup_T E[(Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] + ζ₀)/(ζ₀γ^T)]",
         format!(
-            "every prefix of length ≤ {} from every (s₀ ∈ D, a₀); ζ_t = ζ(s_t,a_t)",
-            lemma2.horizon_checked
+            "every prefix of length ≤ {} from {} (s₀ ∈ D, a₀){}; ζ_t = ζ(s_t,a_t); terms with ζ₀ = 0 or γ^T = 0 are undefined",
+            lemma2.horizon_checked,
+            if lemma2.complete {
+                "every"
+            } else {
+                "the first pairs"
+            },
+            if lemma2.complete {
+                ""
+            } else {
+                " (stopped at the path budget)"
+            }
         ),
         lemma2.holds,
         to_value(&lemma2),
     );
     l2.counterexample = lemma2.holds.is_false();
-    if lemma2.pairs_checked == 0 {
+    if lemma2.pairs_checked == 0 || lemma2.expectation_identities_checked == 0 {
+        // Every term divides by ζ₀γ^T = 0 (or there is no pair): the lemma says nothing here.
         l2 = l2.status("not_applicable");
     }
     claims.insert("lemma2.identity".into(), l2);

@@ -45,7 +45,15 @@ impl RawNum {
             RawNum::Int(i) => S::from_num(&Num::Float(*i as f64)),
             RawNum::Float(f) => S::from_num(&Num::Float(*f)),
             RawNum::Exact(r) if S::EXACT => S::from_num(&Num::Exact((**r).clone())),
-            RawNum::Exact(r) => S::from_num(&Num::Float(crate::num::rational_to_f64(r))),
+            RawNum::Exact(r) => {
+                let f = crate::num::rational_to_f64(r);
+                if !f.is_finite() {
+                    return Err(
+                        "number too large for f64 (a float elsewhere in the fixture makes the check run in f64)",
+                    );
+                }
+                S::from_num(&Num::Float(f))
+            }
             RawNum::Bad(m) => return Err(m),
         })
     }
@@ -572,6 +580,12 @@ fn labels<'r>(l: &'r Labels, prefix: &'static str, ctx: &Ctx, field: &str) -> Re
         Labels::Names(v) => {
             let mut seen = NameMap::with_capacity_and_hasher(v.len(), Default::default());
             for (i, n) in v.iter().enumerate() {
+                if n.is_empty() || n.chars().any(|c| c.is_control()) {
+                    return Err(ctx.err(
+                        format!("{field}[{i}]"),
+                        format!("name {n:?} is empty or has a control character"),
+                    ));
+                }
                 if let Some(j) = seen.insert(n.as_str(), i) {
                     return Err(ctx.err(
                         format!("{field}[{i}]"),

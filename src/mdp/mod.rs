@@ -54,7 +54,8 @@ impl<S: Scalar> TabularMdp<S> {
     }
 
     /// A stochastic MDP from per-pair successor lists `rows[s*m+a] = [(s', p)]` with `p > 0`.
-    /// If every row is a single successor with probability 1, the deterministic layout is used.
+    /// If every row has a single successor (its probability is 1, up to the f64 validation
+    /// tolerance), the deterministic layout is used.
     pub fn stochastic(
         state_names: Vec<String>,
         action_names: Vec<String>,
@@ -64,7 +65,7 @@ impl<S: Scalar> TabularMdp<S> {
     ) -> Self {
         let (n, m) = (state_names.len(), action_names.len());
         assert_eq!(rows.len(), n * m, "transition table has the wrong size");
-        if rows.iter().all(|r| r.len() == 1 && r[0].1 == S::one()) {
+        if rows.iter().all(|r| r.len() == 1) {
             let next = rows.iter().map(|r| r[0].0).collect();
             return Self::deterministic(state_names, action_names, gamma, next, reward);
         }

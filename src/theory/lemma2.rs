@@ -240,7 +240,9 @@ pub fn check_lemma2<S: Scalar>(
                     continue;
                 }
                 let lhs = w.e_tel[t].clone() / denom;
-                let v = lhs.identity_eq(&rhs, tol);
+                // Compared before dividing (E[Σ + ζ₀] against γ^T E[ζ_T]): the division by ζ₀γ^T
+                // would magnify f64 rounding; in exact mode the two forms are equivalent.
+                let v = w.e_tel[t].identity_eq(&(gpow[t].clone() * w.e_zeta[t].clone()), tol);
                 out.expectation_identities_checked += 1;
                 if v != Tri::True && out.failures.len() < 40 {
                     out.failures.push(Lemma2Failure {

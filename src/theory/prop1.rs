@@ -70,15 +70,38 @@ pub struct Prop1Verdict<S: Scalar> {
 
 /// The greatest fixed point `W` with, per state outside it, its removal rank, and per pair the
 /// successor that removed it (`usize::MAX` when the pair has `ζ > c`). Linear time (worklist).
+///
+/// `optimistic` (f64 only) counts a pair whose `ζ(s,a) ≤ c` is undecided as low-uncertainty; the
+/// default (pessimistic) does not. In exact mode the two coincide.
 pub fn invariant_set<S: Scalar>(
     mdp: &TabularMdp<S>,
     zeta: &[S],
     c: &S,
     tol: f64,
 ) -> (Vec<bool>, Vec<usize>, Vec<usize>, Vec<Tri>) {
+    invariant_set_with(mdp, zeta, c, tol, false)
+}
+
+/// [`invariant_set`], choosing how undecided pairs count.
+pub fn invariant_set_with<S: Scalar>(
+    mdp: &TabularMdp<S>,
+    zeta: &[S],
+    c: &S,
+    tol: f64,
+    optimistic: bool,
+) -> (Vec<bool>, Vec<usize>, Vec<usize>, Vec<Tri>) {
     let (n, m) = (mdp.n_states, mdp.n_actions);
     let good: Vec<Tri> = zeta.iter().map(|z| z.leq(c, tol)).collect();
-    let mut alive: Vec<bool> = good.iter().map(|g| g.is_true()).collect();
+    let mut alive: Vec<bool> = good
+        .iter()
+        .map(|g| {
+            if optimistic {
+                !g.is_false()
+            } else {
+                g.is_true()
+            }
+        })
+        .collect();
     let mut cnt: Vec<usize> = (0..n)
         .map(|s| (0..m).filter(|&a| alive[s * m + a]).count())
         .collect();
@@ -237,32 +260,45 @@ pub fn check_prop1<S: Scalar>(
 ) -> Prop1Verdict<S> {
     let (n, m) = (mdp.n_states, mdp.n_actions);
     let (in_w, rank, killer, good) = invariant_set(mdp, zeta, c, tol);
-    let mut exists = Tri::True;
-    let mut blocking = Vec::new();
-    for &s in d_states {
-        if in_w[s] {
-            continue;
+    let blocking_of = |in_w: &[bool], rank: &[usize], killer: &[usize]| {
+        let mut exists = Tri::True;
+        let mut blocking = Vec::new();
+        for &s in d_states {
+            if in_w[s] {
+                continue;
+            }
+            // Can a policy put s outside G? Needs an action with ζ(s,a) > c.
+            let can_exclude = (0..m)
+                .map(|a| good[s * m + a].not())
+                .fold(Tri::False, Tri::or);
+            if can_exclude.is_false() {
+                blocking.push(Blocking {
+                    state: s,
+                    zeta: (0..m).map(|a| zeta[s * m + a].clone()).collect(),
+                    killers: (0..m)
+                        .map(|a| {
+                            let k = killer[s * m + a];
+                            (k, rank.get(k).copied().unwrap_or(usize::MAX))
+                        })
+                        .collect(),
+                    rank: rank[s],
+                });
+            }
+            exists = exists.and(can_exclude);
         }
-        // Can a policy put s outside G? Needs an action with ζ(s,a) > c.
-        let can_exclude = (0..m)
-            .map(|a| good[s * m + a].not())
-            .fold(Tri::False, Tri::or);
-        if can_exclude.is_false() {
-            blocking.push(Blocking {
-                state: s,
-                zeta: (0..m).map(|a| zeta[s * m + a].clone()).collect(),
-                killers: (0..m)
-                    .map(|a| {
-                        (
-                            killer[s * m + a],
-                            rank.get(killer[s * m + a]).copied().unwrap_or(usize::MAX),
-                        )
-                    })
-                    .collect(),
-                rank: rank[s],
-            });
+        (exists, blocking)
+    };
+    let (mut exists, mut blocking) = blocking_of(&in_w, &rank, &killer);
+    if !S::EXACT && !exists.is_true() {
+        // Undecided pairs were counted as uncertain; a "no" must survive counting them as low.
+        let (w_opt, rank_opt, killer_opt, _) = invariant_set_with(mdp, zeta, c, tol, true);
+        let (e_opt, b_opt) = blocking_of(&w_opt, &rank_opt, &killer_opt);
+        if e_opt.is_false() {
+            exists = Tri::False;
+            blocking = b_opt;
+        } else {
+            exists = Tri::Unknown;
         }
-        exists = exists.and(can_exclude);
     }
     // Witness: a surviving action inside W, the most uncertain action elsewhere.
     let mut witness = vec![0usize; n];
