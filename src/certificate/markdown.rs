@@ -178,7 +178,12 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
     let _ = writeln!(o, "\n### Def. 2 — reliable policy: {}\n", tri(r.def2.holds));
     let _ = writeln!(
         o,
-        "Starts D ∩ G = {}; reachable from them: {}.",
+        "Starts D ∩ G{} = {}; reachable from them: {}.",
+        if r.region.undecided.is_empty() {
+            ""
+        } else {
+            " (with the states of D within tolerance of c)"
+        },
         list(sn, &r.def2.starts),
         list(sn, &r.def2.reachable)
     );
