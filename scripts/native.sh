@@ -1,0 +1,69 @@
+#!/usr/bin/env bash
+# Installs the pinned native dependencies of the `sim` and `deep` features into the git-ignored
+# folder .native/ (idempotent: a component whose stamp file matches its pins is skipped).
+#
+#   scripts/native.sh [mujoco] [torch] [assets]     (default: all three)
+#
+# Pins (see README "Native dependencies"):
+#   MuJoCo 3.17.0  — mujoco-rs =7.0.0 is built for exactly this version; the shared library
+#                    libmujoco.so.3.17.0 ships inside the PyPI wheel mujoco==3.17.0.
+#   gymnasium 1.4.0 — its envs/mujoco/assets/*.xml are the model files of the -v4 environments.
+#   torch 2.11.0   — tch =0.24.0 expects exactly this libtorch (used through LIBTORCH_USE_PYTORCH).
+# Everything comes from PyPI through pip; nothing else is downloaded.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ROOT="$PWD/.native"
+VENV="$ROOT/venv"
+PY="${PYTHON:-python3}"
+MUJOCO_VERSION=3.17.0
+GYMNASIUM_VERSION=1.4.0
+TORCH_VERSION=2.11.0
+
+want=("$@")
+[ ${#want[@]} -eq 0 ] && want=(mujoco assets torch)
+
+stamp_ok() { [ -f "$ROOT/$1.stamp" ] && [ "$(cat "$ROOT/$1.stamp")" = "$2" ]; }
+stamp() { echo "$2" > "$ROOT/$1.stamp.tmp" && mv "$ROOT/$1.stamp.tmp" "$ROOT/$1.stamp"; }
+
+mkdir -p "$ROOT"
+if [ ! -x "$VENV/bin/python" ]; then
+  "$PY" -m venv "$VENV"
+fi
+PIP=("$VENV/bin/python" -m pip --disable-pip-version-check -q)
+
+for part in "${want[@]}"; do
+  case "$part" in
+    mujoco)
+      if stamp_ok mujoco "$MUJOCO_VERSION"; then continue; fi
+      "${PIP[@]}" install "mujoco==$MUJOCO_VERSION"
+      site=$("$VENV/bin/python" -c 'import mujoco, os; print(os.path.dirname(mujoco.__file__))')
+      so="$site/libmujoco.so.$MUJOCO_VERSION"
+      [ -f "$so" ] || { echo "error: $so not found in the mujoco wheel" >&2; exit 1; }
+      mkdir -p "$ROOT/mujoco/lib"
+      ln -sfn "$so" "$ROOT/mujoco/lib/libmujoco.so.$MUJOCO_VERSION"
+      ln -sfn "libmujoco.so.$MUJOCO_VERSION" "$ROOT/mujoco/lib/libmujoco.so"
+      stamp mujoco "$MUJOCO_VERSION"
+      ;;
+    assets)
+      if stamp_ok assets "$GYMNASIUM_VERSION"; then continue; fi
+      "${PIP[@]}" install "gymnasium==$GYMNASIUM_VERSION"
+      site=$("$VENV/bin/python" -c 'import gymnasium, os; print(os.path.dirname(gymnasium.__file__))')
+      src="$site/envs/mujoco/assets"
+      [ -d "$src" ] || { echo "error: $src not found in the gymnasium wheel" >&2; exit 1; }
+      rm -rf "$ROOT/assets.tmp" && mkdir -p "$ROOT/assets.tmp"
+      cp "$src"/*.xml "$ROOT/assets.tmp"/
+      rm -rf "$ROOT/assets" && mv "$ROOT/assets.tmp" "$ROOT/assets"
+      stamp assets "$GYMNASIUM_VERSION"
+      ;;
+    torch)
+      if stamp_ok torch "$TORCH_VERSION"; then continue; fi
+      "${PIP[@]}" install "torch==$TORCH_VERSION"
+      stamp torch "$TORCH_VERSION"
+      ;;
+    *)
+      echo "error: unknown component \`$part\` (expected mujoco, assets or torch)" >&2
+      exit 2
+      ;;
+  esac
+done
+echo "native dependencies in $ROOT: ${want[*]}"
