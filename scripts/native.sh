@@ -30,13 +30,17 @@ if [ ! -x "$VENV/bin/python" ]; then
   "$PY" -m venv "$VENV"
 fi
 PIP=("$VENV/bin/python" -m pip --disable-pip-version-check -q)
+# pip_site PACKAGE==VERSION MODULE: installs the pin, prints the module's folder in site-packages.
+pip_site() {
+  "${PIP[@]}" install "$1"
+  "$VENV/bin/python" -c "import $2, os; print(os.path.dirname($2.__file__))"
+}
 
 for part in "${want[@]}"; do
   case "$part" in
     mujoco)
       if stamp_ok mujoco "$MUJOCO_VERSION"; then continue; fi
-      "${PIP[@]}" install "mujoco==$MUJOCO_VERSION"
-      site=$("$VENV/bin/python" -c 'import mujoco, os; print(os.path.dirname(mujoco.__file__))')
+      site=$(pip_site "mujoco==$MUJOCO_VERSION" mujoco)
       so="$site/libmujoco.so.$MUJOCO_VERSION"
       [ -f "$so" ] || { echo "error: $so not found in the mujoco wheel" >&2; exit 1; }
       mkdir -p "$ROOT/mujoco/lib"
@@ -46,8 +50,7 @@ for part in "${want[@]}"; do
       ;;
     assets)
       if stamp_ok assets "$GYMNASIUM_VERSION"; then continue; fi
-      "${PIP[@]}" install "gymnasium==$GYMNASIUM_VERSION"
-      site=$("$VENV/bin/python" -c 'import gymnasium, os; print(os.path.dirname(gymnasium.__file__))')
+      site=$(pip_site "gymnasium==$GYMNASIUM_VERSION" gymnasium)
       src="$site/envs/mujoco/assets"
       [ -d "$src" ] || { echo "error: $src not found in the gymnasium wheel" >&2; exit 1; }
       rm -rf "$ROOT/assets.tmp" && mkdir -p "$ROOT/assets.tmp"
