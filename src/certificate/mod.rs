@@ -307,7 +307,6 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
         l2 = l2.status("not_applicable");
     }
     claims.insert("lemma2.identity".into(), l2);
-    let p3 = Tri::from_bool(prop3.checked);
     let p3_holds = prop3.hypothesis.implies(prop3.bound);
     let mut p3c = Claim::new(
         "If E_{d(s₀)} ζ(s₀,π) ≤ c then ∀ s ∈ D, T: E Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] ≤ (1−γ^T)/(1−γ)·max_{s∈D}(γ E ζ(s',π) − ζ(s,π))",
@@ -318,7 +317,7 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
         to_value(&prop3),
     );
     p3c.counterexample = prop3.hypothesis.is_true() && prop3.bound.is_false();
-    if p3.is_false() {
+    if !prop3.checked {
         p3c = p3c.status(if d.is_empty() {
             "not_applicable"
         } else {
