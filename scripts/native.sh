@@ -7,7 +7,8 @@
 # Pins (see README "Native dependencies"):
 #   MuJoCo 3.17.0  — mujoco-rs =7.0.0 is built for exactly this version; the shared library
 #                    libmujoco.so.3.17.0 ships inside the PyPI wheel mujoco==3.17.0.
-#   gymnasium 1.4.0 — its envs/mujoco/assets/*.xml are the model files of the -v4 environments.
+#   gymnasium 1.4.0 — its envs/mujoco/assets/*.xml are the model files of the -v4 environments;
+#                    with its [mujoco] extra it records the parity trajectories.
 #   torch 2.11.0   — tch =0.24.0 expects exactly this libtorch (used through LIBTORCH_USE_PYTORCH).
 # Everything comes from PyPI through pip; nothing else is downloaded.
 set -euo pipefail
@@ -50,6 +51,9 @@ for part in "${want[@]}"; do
       ;;
     assets)
       if stamp_ok assets "$GYMNASIUM_VERSION"; then continue; fi
+      # gymnasium[mujoco] for the parity recording (scripts/record_gymnasium.py); the mujoco pin
+      # is repeated so that pip keeps it.
+      "${PIP[@]}" install "gymnasium[mujoco]==$GYMNASIUM_VERSION" "mujoco==$MUJOCO_VERSION"
       site=$(pip_site "gymnasium==$GYMNASIUM_VERSION" gymnasium)
       src="$site/envs/mujoco/assets"
       [ -d "$src" ] || { echo "error: $src not found in the gymnasium wheel" >&2; exit 1; }
