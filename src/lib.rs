@@ -26,6 +26,8 @@ pub mod error;
 pub mod examples;
 pub mod mdp;
 pub mod num;
+#[cfg(feature = "sim")]
+pub mod sim;
 pub mod theory;
 pub mod uncertainty;
 

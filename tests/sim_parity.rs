@@ -1,0 +1,118 @@
+//! [feature `sim`] Parity with Gymnasium: replays `fixtures/gymnasium/parity-v4.json` (recorded by
+//! `scripts/record_gymnasium.py` with gymnasium 1.4.0 and MuJoCo 3.17.0) through luc's
+//! environments from the recorded post-reset states, and requires observations and rewards equal
+//! within 1e-6 and identical termination steps.
+
+use luc::sim::{Env, Kind};
+use serde_json::Value;
+
+const TOL: f64 = 1e-6;
+
+fn floats(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect()
+}
+
+fn close(a: &[f64], b: &[f64]) -> Option<(usize, f64, f64)> {
+    assert_eq!(a.len(), b.len());
+    a.iter()
+        .zip(b)
+        .enumerate()
+        .find(|(_, (x, y))| (*x - *y).abs() > TOL)
+        .map(|(i, (x, y))| (i, *x, *y))
+}
+
+#[test]
+fn environments_match_gymnasium_recordings() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/fixtures/gymnasium/parity-v4.json"
+    );
+    let rec: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    assert_eq!(rec["format"], "luc-gym-parity/1");
+    assert_eq!(rec["mujoco"], "3.17.0");
+    let envs = rec["envs"].as_object().unwrap();
+    assert_eq!(envs.len(), 3);
+    let mut steps_checked = 0;
+    for (id, e) in envs {
+        let kind = Kind::parse(id).unwrap_or_else(|| panic!("unknown env {id}"));
+        let mut env = Env::new(kind).unwrap();
+        assert_eq!(env.act_dim(), floats(&e["action_low"]).len(), "{id}");
+        assert_eq!(
+            env.action_bounds().0,
+            floats(&e["action_low"]).as_slice(),
+            "{id}"
+        );
+        assert!(
+            (env.dt() - e["dt"].as_f64().unwrap()).abs() < 1e-15,
+            "{id}: dt"
+        );
+        for (k, ep) in e["episodes"].as_array().unwrap().iter().enumerate() {
+            env.set_state(&floats(&ep["qpos"]), &floats(&ep["qvel"]))
+                .unwrap();
+            let steps = ep["steps"].as_array().unwrap();
+            for (t, st) in steps.iter().enumerate() {
+                let out = env.step(&floats(&st["action"])).unwrap();
+                let want = floats(&st["obs"]);
+                assert_eq!(out.obs.len(), want.len(), "{id} episode {k}: obs dim");
+                if let Some((i, a, b)) = close(&out.obs, &want) {
+                    panic!("{id} episode {k} step {t}: obs[{i}] = {a}, Gymnasium {b}");
+                }
+                let r = st["reward"].as_f64().unwrap();
+                assert!(
+                    (out.reward - r).abs() <= TOL,
+                    "{id} episode {k} step {t}: reward {} vs {r}",
+                    out.reward
+                );
+                assert_eq!(
+                    out.terminated,
+                    st["terminated"].as_bool().unwrap(),
+                    "{id} episode {k} step {t}: terminated"
+                );
+                assert_eq!(
+                    out.truncated,
+                    st["truncated"].as_bool().unwrap(),
+                    "{id} episode {k} step {t}: truncated"
+                );
+                steps_checked += 1;
+            }
+            let last = steps.last().unwrap();
+            let ended =
+                last["terminated"].as_bool().unwrap() || last["truncated"].as_bool().unwrap();
+            assert!(
+                ended || steps.len() == rec["max_steps"].as_u64().unwrap() as usize,
+                "{id} episode {k}"
+            );
+        }
+    }
+    assert_eq!(steps_checked, 449, "every recorded step is replayed");
+}
+
+#[test]
+fn transition_is_deterministic_and_leaves_the_episode_alone() {
+    let mut env = Env::new(Kind::Hopper).unwrap();
+    env.reset(7);
+    env.step(&[0.1, -0.2, 0.3]).unwrap();
+    let before = env.state();
+    let (q, v) = before.clone();
+    let a = env.transition(&q, &v, &[0.5, 0.5, -0.5]).unwrap();
+    let b = env.transition(&q, &v, &[0.5, 0.5, -0.5]).unwrap();
+    assert_eq!(a.obs, b.obs, "bit-identical successors");
+    assert_eq!(a.reward.to_bits(), b.reward.to_bits());
+    assert_eq!(env.state(), before, "the running episode is undisturbed");
+}
+
+#[test]
+fn actions_are_clipped_and_counted_nan_is_an_error() {
+    let mut env = Env::new(Kind::Walker2d).unwrap();
+    env.reset(0);
+    env.step(&[2.0, 0.0, 0.0, 0.0, 0.0, -3.0]).unwrap();
+    assert_eq!(env.clipped, 2);
+    assert!(env.step(&[f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0]).is_err());
+    assert!(env.step(&[0.0; 5]).is_err());
+    assert_eq!(Env::new(Kind::HalfCheetah).unwrap().obs_dim(), 17);
+    assert_eq!(Env::new(Kind::Hopper).unwrap().obs_dim(), 11);
+}
