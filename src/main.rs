@@ -65,6 +65,32 @@ enum Command {
     },
     /// List the built-in teaching examples.
     Fixtures,
+    /// MuJoCo locomotion environments (needs a build with `--features sim`).
+    Env {
+        #[command(subcommand)]
+        command: EnvCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum EnvCommand {
+    /// Print an environment's observation and action dimensions, action bounds and time step.
+    Info {
+        /// halfcheetah, hopper or walker2d.
+        env: String,
+    },
+    /// Run episodes and print their returns (with a progress bar on standard error).
+    Rollout {
+        /// halfcheetah, hopper or walker2d.
+        env: String,
+        /// The policy: `random` (uniform actions within the bounds).
+        #[arg(long, default_value = "random")]
+        policy: String,
+        #[arg(long, default_value_t = 10)]
+        episodes: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
 }
 
 fn main() -> ExitCode {
@@ -86,6 +112,7 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> anyhow::Result<u8> {
     match cli.command {
+        Command::Env { command } => env_command(command),
         Command::Fixtures => {
             for (name, desc) in luc::examples::list() {
                 println!("{name:20} {desc}");
@@ -130,6 +157,62 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
             }
         }
     }
+}
+
+#[cfg(feature = "sim")]
+fn env_command(c: EnvCommand) -> anyhow::Result<u8> {
+    use luc::sim::{Env, Kind, random_rollouts};
+    let kind = |name: &str| {
+        Kind::parse(name).ok_or_else(|| {
+            anyhow::anyhow!(
+                "unknown environment `{name}` (expected halfcheetah, hopper or walker2d)"
+            )
+        })
+    };
+    match c {
+        EnvCommand::Info { env } => {
+            let e = Env::new(kind(&env)?)?;
+            let (lo, hi) = e.action_bounds();
+            println!("{}", e.kind().gym_id());
+            println!("obs_dim      {}", e.obs_dim());
+            println!("act_dim      {}", e.act_dim());
+            println!("action_low   {lo:?}");
+            println!("action_high  {hi:?}");
+            println!("dt           {}", e.dt());
+            println!("time_limit   {}", luc::sim::MAX_EPISODE_STEPS);
+            Ok(0)
+        }
+        EnvCommand::Rollout {
+            env,
+            policy,
+            episodes,
+            seed,
+        } => {
+            if policy != "random" {
+                anyhow::bail!("--policy: `{policy}` is not available (only `random` so far)");
+            }
+            let k = kind(&env)?;
+            let results = random_rollouts(k, episodes, seed, true)?;
+            println!("episode  return  length");
+            for (i, (r, n)) in results.iter().enumerate() {
+                println!("{i:7}  {r:7.2}  {n:6}");
+            }
+            let mean = results.iter().map(|r| r.0).sum::<f64>() / results.len().max(1) as f64;
+            println!(
+                "mean return {mean:.2} over {} episodes of {}",
+                results.len(),
+                k.gym_id()
+            );
+            Ok(0)
+        }
+    }
+}
+
+#[cfg(not(feature = "sim"))]
+fn env_command(_: EnvCommand) -> anyhow::Result<u8> {
+    anyhow::bail!(
+        "this luc was built without the `sim` feature: run scripts/native.sh mujoco assets, then cargo build --features sim"
+    )
 }
 
 struct Opts {

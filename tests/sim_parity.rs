@@ -116,3 +116,55 @@ fn actions_are_clipped_and_counted_nan_is_an_error() {
     assert_eq!(Env::new(Kind::HalfCheetah).unwrap().obs_dim(), 17);
     assert_eq!(Env::new(Kind::Hopper).unwrap().obs_dim(), 11);
 }
+
+#[test]
+fn perturbations_follow_table5_and_are_reproducible() {
+    use luc::sim::Perturbed;
+    assert_eq!(
+        Perturbed::table5(Kind::Hopper),
+        [(0.01, 100), (0.03, 100), (0.05, 100)]
+    );
+    let run = |scale: f64, seed: u64| {
+        let mut p = Perturbed::new(Env::new(Kind::HalfCheetah).unwrap(), scale, 10, seed).unwrap();
+        p.reset(3);
+        let obs: Vec<Vec<f64>> = (0..35).map(|_| p.step(&[0.1; 6]).unwrap().obs).collect();
+        (obs, p.events.clone())
+    };
+    let (a, ev) = run(0.05, 1);
+    assert_eq!(ev, vec![10, 20, 30]);
+    assert_eq!(run(0.05, 1).0, a, "same seed, same trajectory");
+    assert_ne!(run(0.05, 2).0, a, "another seed perturbs differently");
+    // Before the first perturbation, and with scale 0, the wrapper is the plain environment.
+    let (b, _) = run(0.0, 1);
+    let mut plain = Env::new(Kind::HalfCheetah).unwrap();
+    plain.reset(3);
+    let c: Vec<Vec<f64>> = (0..35)
+        .map(|_| plain.step(&[0.1; 6]).unwrap().obs)
+        .collect();
+    assert_eq!(b, c);
+    assert_eq!(a[..9], c[..9]);
+    assert_ne!(a[9], c[9]);
+    assert!(Perturbed::new(Env::new(Kind::Hopper).unwrap(), -1.0, 10, 0).is_err());
+}
+
+#[test]
+fn batched_stepping_equals_sequential_stepping() {
+    let mk = || {
+        (0..4)
+            .map(|i| {
+                let mut e = Env::new(Kind::Walker2d).unwrap();
+                e.reset(i);
+                e
+            })
+            .collect::<Vec<_>>()
+    };
+    let (mut batch, mut seq) = (mk(), mk());
+    let actions: Vec<Vec<f64>> = (0..4).map(|i| vec![0.1 * i as f64; 6]).collect();
+    for _ in 0..20 {
+        let b = luc::sim::step_batch(&mut batch, &actions).unwrap();
+        for (i, e) in seq.iter_mut().enumerate() {
+            assert_eq!(e.step(&actions[i]).unwrap().obs, b[i].obs);
+        }
+    }
+    assert!(luc::sim::step_batch(&mut batch, &actions[..3]).is_err());
+}

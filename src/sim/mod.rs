@@ -139,6 +139,8 @@ pub struct Env {
     spec: Spec,
     model: Arc<MjModel>,
     data: MjData<Arc<MjModel>>,
+    /// A second simulator for [`Env::transition`], so the running episode is never disturbed.
+    scratch: MjData<Arc<MjModel>>,
     init_qpos: Vec<f64>,
     low: Vec<f64>,
     high: Vec<f64>,
@@ -161,6 +163,7 @@ impl Env {
             .map_err(|e| Error::Unsupported(format!("{}: {e:?}", path.display())))?;
         let model = Arc::new(model);
         let data = MjData::new(model.clone());
+        let scratch = MjData::new(model.clone());
         let init_qpos = data.qpos().to_vec();
         let ranges = model.actuator_ctrlrange();
         let low = ranges.iter().map(|r| r[0]).collect();
@@ -170,6 +173,7 @@ impl Env {
             spec: kind.spec(),
             model,
             data,
+            scratch,
             init_qpos,
             low,
             high,
@@ -216,7 +220,7 @@ impl Env {
                 }
             })
             .collect();
-        self.set_state(&qpos, &qvel).expect("sizes match the model");
+        self.restore(&qpos, &qvel).expect("sizes match the model");
         self.observation()
     }
 
@@ -225,9 +229,25 @@ impl Env {
         (self.data.qpos().to_vec(), self.data.qvel().to_vec())
     }
 
-    /// Restores a state as Gymnasium's `set_state` does (reset the data, write `qpos`, `qvel`,
-    /// `mj_forward`), and restarts the time limit.
+    /// Gymnasium's `set_state`: write `qpos`, `qvel` into the running simulation and `mj_forward`
+    /// (the rest of the simulator data, e.g. the solver's warm start, is kept).
     pub fn set_state(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<()> {
+        self.check_state(qpos, qvel)?;
+        write_state(&mut self.data, qpos, qvel);
+        Ok(())
+    }
+
+    /// Gymnasium's reset path: `mj_resetData`, then `set_state`; the time limit restarts. A state
+    /// restored this way evolves independently of what ran before it.
+    pub fn restore(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<()> {
+        self.check_state(qpos, qvel)?;
+        self.data.reset();
+        write_state(&mut self.data, qpos, qvel);
+        self.steps = 0;
+        Ok(())
+    }
+
+    fn check_state(&self, qpos: &[f64], qvel: &[f64]) -> Result<()> {
         if qpos.len() != self.data.qpos().len() || qvel.len() != self.data.qvel().len() {
             return Err(Error::Usage(format!(
                 "{}: state has {} + {} entries, expected {} + {}",
@@ -238,17 +258,16 @@ impl Env {
                 self.data.qvel().len()
             )));
         }
-        self.data.reset();
-        self.data.qpos_mut().copy_from_slice(qpos);
-        self.data.qvel_mut().copy_from_slice(qvel);
-        self.data.forward();
-        self.steps = 0;
+        if let Some(x) = qpos.iter().chain(qvel).find(|x| !x.is_finite()) {
+            return Err(Error::Usage(format!(
+                "{}: state entry {x} is not finite",
+                self.kind.gym_id()
+            )));
+        }
         Ok(())
     }
 
-    /// One environment step: clip the action to the bounds (counting clipped entries), apply it for
-    /// `frame_skip` physics steps, and return the observation, the reward and the flags.
-    pub fn step(&mut self, action: &[f64]) -> Result<Step> {
+    fn check_action(&self, action: &[f64]) -> Result<()> {
         if action.len() != self.act_dim() {
             return Err(Error::Usage(format!(
                 "{}: action has {} entries, expected {}",
@@ -264,82 +283,125 @@ impl Env {
                 action[i]
             )));
         }
-        let mut ctrl_cost = 0.0;
-        {
-            let ctrl = self.data.ctrl_mut();
-            for (i, &a) in action.iter().enumerate() {
-                let c = a.clamp(self.low[i], self.high[i]);
-                if c != a {
-                    self.clipped += 1;
-                }
-                ctrl[i] = c;
-                ctrl_cost += c * c;
-            }
-        }
-        let x_before = self.data.qpos()[0];
-        for _ in 0..self.spec.frame_skip {
-            self.data.step();
-        }
-        let x_after = self.data.qpos()[0];
-        let x_velocity = (x_after - x_before) / self.dt();
-        let forward = self.spec.forward_weight * x_velocity;
-        let healthy = self.is_healthy();
-        // Gymnasium: healthy_reward counts when healthy or when unhealthy states terminate.
-        let reward = forward
-            + if self.spec.health.is_some() {
-                self.spec.healthy_reward
-            } else {
-                0.0
-            }
-            - self.spec.ctrl_weight * ctrl_cost;
+        Ok(())
+    }
+
+    /// One environment step: clip the action to the bounds (counting clipped entries), apply it for
+    /// `frame_skip` physics steps, and return the observation, the reward and the flags.
+    pub fn step(&mut self, action: &[f64]) -> Result<Step> {
+        self.check_action(action)?;
+        let (mut out, clipped) = advance(
+            &self.spec,
+            self.dt(),
+            &self.low,
+            &self.high,
+            &mut self.data,
+            action,
+        );
+        self.clipped += clipped;
         self.steps += 1;
-        Ok(Step {
-            obs: self.observation(),
-            reward,
-            terminated: !healthy,
-            truncated: self.steps >= MAX_EPISODE_STEPS,
-        })
+        out.truncated = self.steps >= MAX_EPISODE_STEPS;
+        Ok(out)
     }
 
-    /// The successor observation `M(s,a)` of the state `(qpos, qvel)` under `action`, leaving the
-    /// running episode undisturbed (its state is saved and restored).
+    /// The one-step transition `M(s,a)`: restores `(qpos, qvel)` in a scratch copy of the
+    /// simulator (as [`Env::restore`] does), steps once and returns the successor. The running
+    /// episode is not touched, and the same state and action give bit-identical successors.
+    /// `truncated` is always false.
     pub fn transition(&mut self, qpos: &[f64], qvel: &[f64], action: &[f64]) -> Result<Step> {
-        let (q0, v0) = self.state();
-        let steps = self.steps;
-        let clipped = self.clipped;
-        self.set_state(qpos, qvel)?;
-        let out = self.step(action);
-        self.set_state(&q0, &v0)?;
-        self.steps = steps;
-        self.clipped = clipped;
-        out
-    }
-
-    fn is_healthy(&self) -> bool {
-        let Some(h) = self.spec.health else {
-            return true;
-        };
-        let q = self.data.qpos();
-        let (z, angle) = (q[1], q[2]);
-        let inside = |x: f64, (lo, hi): (f64, f64)| lo < x && x < hi;
-        let state_ok = h.state.is_none_or(|r| {
-            q.iter()
-                .chain(self.data.qvel().iter())
-                .skip(2)
-                .all(|&x| inside(x, r))
-        });
-        state_ok && inside(z, h.z) && inside(angle, h.angle)
+        self.check_state(qpos, qvel)?;
+        self.check_action(action)?;
+        self.scratch.reset();
+        write_state(&mut self.scratch, qpos, qvel);
+        let (out, _) = advance(
+            &self.spec,
+            self.dt(),
+            &self.low,
+            &self.high,
+            &mut self.scratch,
+            action,
+        );
+        Ok(out)
     }
 
     fn observation(&self) -> Vec<f64> {
-        let mut o: Vec<f64> = self.data.qpos()[1..].to_vec();
-        if self.spec.clip_qvel {
-            o.extend(self.data.qvel().iter().map(|v| v.clamp(-10.0, 10.0)));
-        } else {
-            o.extend_from_slice(self.data.qvel());
-        }
-        o
+        observe(&self.spec, &self.data)
     }
+}
+
+fn write_state(data: &mut MjData<Arc<MjModel>>, qpos: &[f64], qvel: &[f64]) {
+    data.qpos_mut().copy_from_slice(qpos);
+    data.qvel_mut().copy_from_slice(qvel);
+    data.forward();
+}
+
+/// Applies a (clipped) action for `frame_skip` physics steps; returns the step and the number of
+/// clipped entries.
+fn advance(
+    spec: &Spec,
+    dt: f64,
+    low: &[f64],
+    high: &[f64],
+    data: &mut MjData<Arc<MjModel>>,
+    action: &[f64],
+) -> (Step, u64) {
+    let mut ctrl_cost = 0.0;
+    let mut clipped = 0;
+    {
+        let ctrl = data.ctrl_mut();
+        for (i, &a) in action.iter().enumerate() {
+            let c = a.clamp(low[i], high[i]);
+            if c != a {
+                clipped += 1;
+            }
+            ctrl[i] = c;
+            ctrl_cost += c * c;
+        }
+    }
+    let x_before = data.qpos()[0];
+    for _ in 0..spec.frame_skip {
+        data.step();
+    }
+    let x_velocity = (data.qpos()[0] - x_before) / dt;
+    // Gymnasium: healthy_reward counts when healthy or when unhealthy states terminate (always,
+    // for the two environments that have it).
+    let healthy_reward = if spec.health.is_some() {
+        spec.healthy_reward
+    } else {
+        0.0
+    };
+    let reward = spec.forward_weight * x_velocity + healthy_reward - spec.ctrl_weight * ctrl_cost;
+    let step = Step {
+        obs: observe(spec, data),
+        reward,
+        terminated: !is_healthy(spec, data),
+        truncated: false,
+    };
+    (step, clipped)
+}
+
+fn is_healthy(spec: &Spec, data: &MjData<Arc<MjModel>>) -> bool {
+    let Some(h) = spec.health else { return true };
+    let q = data.qpos();
+    let (z, angle) = (q[1], q[2]);
+    let inside = |x: f64, (lo, hi): (f64, f64)| lo < x && x < hi;
+    let state_ok = h.state.is_none_or(|r| {
+        q.iter()
+            .chain(data.qvel().iter())
+            .skip(2)
+            .all(|&x| inside(x, r))
+    });
+    state_ok && inside(z, h.z) && inside(angle, h.angle)
+}
+
+fn observe(spec: &Spec, data: &MjData<Arc<MjModel>>) -> Vec<f64> {
+    let mut o: Vec<f64> = data.qpos()[1..].to_vec();
+    if spec.clip_qvel {
+        o.extend(data.qvel().iter().map(|v| v.clamp(-10.0, 10.0)));
+    } else {
+        o.extend_from_slice(data.qvel());
+    }
+    o
 }
 
 /// A standard normal draw (Box–Muller), for HalfCheetah's velocity reset noise.
@@ -347,4 +409,129 @@ fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
     let u1: f64 = 1.0 - rng.random::<f64>();
     let u2: f64 = rng.random();
     (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+}
+
+/// The state perturbations of the paper's Appendix B.3 (Table 5): every `interval` steps, uniform
+/// noise `U(−scale, scale)` is added to every entry of `qpos` and `qvel` of the simulator state,
+/// drawn from ChaCha8 seeded by `seed` (the seed is part of the wrapper, so a run is reproducible).
+pub struct Perturbed {
+    pub env: Env,
+    pub scale: f64,
+    pub interval: usize,
+    rng: ChaCha8Rng,
+    t: usize,
+    /// Steps at which a perturbation was applied (episode step counts).
+    pub events: Vec<usize>,
+}
+
+impl Perturbed {
+    pub fn new(env: Env, scale: f64, interval: usize, seed: u64) -> Result<Perturbed> {
+        if !(scale.is_finite() && scale >= 0.0) || interval == 0 {
+            return Err(Error::Usage(format!(
+                "perturbation: scale {scale} must be finite and ≥ 0 and interval {interval} ≥ 1"
+            )));
+        }
+        Ok(Perturbed {
+            env,
+            scale,
+            interval,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            t: 0,
+            events: Vec::new(),
+        })
+    }
+
+    /// The Table 5 levels of an environment, `(scale, interval)`, weakest first.
+    pub fn table5(kind: Kind) -> [(f64, usize); 3] {
+        match kind {
+            Kind::HalfCheetah => [(0.05, 10), (0.15, 50), (0.3, 100)],
+            Kind::Hopper => [(0.01, 100), (0.03, 100), (0.05, 100)],
+            Kind::Walker2d => [(0.03, 10), (0.05, 50), (0.07, 100)],
+        }
+    }
+
+    pub fn reset(&mut self, seed: u64) -> Vec<f64> {
+        self.t = 0;
+        self.events.clear();
+        self.env.reset(seed)
+    }
+
+    /// Steps the environment; after every `interval`-th step the state is perturbed and the
+    /// returned observation is the perturbed one.
+    pub fn step(&mut self, action: &[f64]) -> Result<Step> {
+        let mut out = self.env.step(action)?;
+        self.t += 1;
+        if self.t.is_multiple_of(self.interval) && !out.terminated {
+            let (mut q, mut v) = self.env.state();
+            let s = self.scale;
+            for x in q.iter_mut().chain(v.iter_mut()) {
+                *x += self.rng.random_range(-s..=s);
+            }
+            self.env.set_state(&q, &v)?;
+            out.obs = self.env.observation();
+            self.events.push(self.t);
+        }
+        Ok(out)
+    }
+}
+
+/// Steps many environments in parallel (rayon), one action each.
+pub fn step_batch(envs: &mut [Env], actions: &[Vec<f64>]) -> Result<Vec<Step>> {
+    use rayon::prelude::*;
+    if envs.len() != actions.len() {
+        return Err(Error::Usage(format!(
+            "{} environments but {} actions",
+            envs.len(),
+            actions.len()
+        )));
+    }
+    envs.par_iter_mut()
+        .zip(actions.par_iter())
+        .map(|(e, a)| e.step(a))
+        .collect()
+}
+
+/// Returns of `episodes` episodes under uniformly random actions (seeded), with a progress bar on
+/// standard error.
+pub fn random_rollouts(
+    kind: Kind,
+    episodes: usize,
+    seed: u64,
+    progress: bool,
+) -> Result<Vec<(f64, usize)>> {
+    let mut env = Env::new(kind)?;
+    let (low, high) = (env.low.clone(), env.high.clone());
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let bar = if progress {
+        indicatif::ProgressBar::new(episodes as u64)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} episodes {elapsed} {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let mut out = Vec::with_capacity(episodes);
+    for ep in 0..episodes {
+        env.reset(seed.wrapping_add(ep as u64));
+        let (mut ret, mut len) = (0.0, 0);
+        loop {
+            let a: Vec<f64> = low
+                .iter()
+                .zip(&high)
+                .map(|(l, h)| rng.random_range(*l..=*h))
+                .collect();
+            let st = env.step(&a)?;
+            ret += st.reward;
+            len += 1;
+            if st.terminated || st.truncated {
+                break;
+            }
+        }
+        out.push((ret, len));
+        bar.set_message(format!("last return {ret:.1}"));
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    Ok(out)
 }
