@@ -418,3 +418,12 @@ fn every_teaching_fixture_checks_by_path_like_its_built_in() {
         assert_eq!(json_of(&by_path)["summary"]["exit_code"], code);
     }
 }
+
+/// Without the `sim` feature, `luc env` says how to get it and exits 2.
+#[cfg(not(feature = "sim"))]
+#[test]
+fn env_without_sim_feature_exits_2() {
+    let o = luc(&["env", "info", "hopper"]);
+    expect_code(&o, 2, "luc env info hopper");
+    assert!(stderr(&o).contains("--features sim"), "{}", stderr(&o));
+}
