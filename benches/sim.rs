@@ -16,7 +16,9 @@ fn action(kind: Kind, t: u64) -> Vec<f64> {
         Kind::Hopper => 3,
         _ => 6,
     };
-    (0..n).map(|i| 0.1 * (((t + i as u64) % 7) as f64 / 3.0 - 1.0)).collect()
+    (0..n)
+        .map(|i| 0.1 * (((t + i as u64) % 7) as f64 / 3.0 - 1.0))
+        .collect()
 }
 
 fn bench(c: &mut Criterion) {
@@ -50,7 +52,8 @@ fn bench(c: &mut Criterion) {
             let mut t = 0;
             b.iter(|| {
                 for _ in 0..STEPS {
-                    let acts: Vec<Vec<f64>> = (0..threads).map(|i| action(kind, t + i as u64)).collect();
+                    let acts: Vec<Vec<f64>> =
+                        (0..threads).map(|i| action(kind, t + i as u64)).collect();
                     let out = step_batch(&mut envs, &acts).unwrap();
                     for (e, st) in envs.iter_mut().zip(out) {
                         if st.terminated || st.truncated {
