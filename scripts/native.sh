@@ -2,14 +2,15 @@
 # Installs the pinned native dependencies of the `sim` and `deep` features into the git-ignored
 # folder .native/ (idempotent: a component whose stamp file matches its pins is skipped).
 #
-#   scripts/native.sh [mujoco] [torch] [assets]     (default: all three)
+#   scripts/native.sh [mujoco] [assets] [torch]     (default: all three)
 #
 # Pins (see README "Native dependencies"):
 #   MuJoCo 3.17.0  — mujoco-rs =7.0.0 is built for exactly this version; the shared library
 #                    libmujoco.so.3.17.0 ships inside the PyPI wheel mujoco==3.17.0.
 #   gymnasium 1.4.0 — its envs/mujoco/assets/*.xml are the model files of the -v4 environments;
 #                    with its [mujoco] extra it records the parity trajectories.
-#   torch 2.11.0   — tch =0.24.0 expects exactly this libtorch (used through LIBTORCH_USE_PYTORCH).
+#   torch 2.11.0   — tch =0.24.0 expects exactly this libtorch; .native/libtorch links the wheel's
+#                    torch/ folder (include/, lib/), which LIBTORCH in .cargo/config.toml names.
 # Everything comes from PyPI through pip; nothing else is downloaded.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -40,7 +41,7 @@ pip_site() {
 for part in "${want[@]}"; do
   case "$part" in
     mujoco)
-      if stamp_ok mujoco "$MUJOCO_VERSION"; then continue; fi
+      if stamp_ok mujoco "$MUJOCO_VERSION" && [ -e "$ROOT/mujoco/lib/libmujoco.so" ]; then continue; fi
       site=$(pip_site "mujoco==$MUJOCO_VERSION" mujoco)
       so="$site/libmujoco.so.$MUJOCO_VERSION"
       [ -f "$so" ] || { echo "error: $so not found in the mujoco wheel" >&2; exit 1; }
@@ -50,7 +51,7 @@ for part in "${want[@]}"; do
       stamp mujoco "$MUJOCO_VERSION"
       ;;
     assets)
-      if stamp_ok assets "$GYMNASIUM_VERSION"; then continue; fi
+      if stamp_ok assets "$GYMNASIUM_VERSION" && [ -f "$ROOT/assets/hopper.xml" ]; then continue; fi
       # gymnasium[mujoco] for the parity recording (scripts/record_gymnasium.py); the mujoco pin
       # is repeated so that pip keeps it.
       "${PIP[@]}" install "gymnasium[mujoco]==$GYMNASIUM_VERSION" "mujoco==$MUJOCO_VERSION"
@@ -63,9 +64,13 @@ for part in "${want[@]}"; do
       stamp assets "$GYMNASIUM_VERSION"
       ;;
     torch)
-      if stamp_ok torch "$TORCH_VERSION"; then continue; fi
-      "${PIP[@]}" install "torch==$TORCH_VERSION"
-      stamp torch "$TORCH_VERSION"
+      if ! stamp_ok torch "$TORCH_VERSION" || [ ! -e "$ROOT/libtorch/lib/libtorch_cpu.so" ]; then
+        site=$(pip_site "torch==$TORCH_VERSION" torch)
+        [ -f "$site/lib/libtorch_cpu.so" ] || { echo "error: $site/lib/libtorch_cpu.so not found in the torch wheel" >&2; exit 1; }
+        # LIBTORCH (.cargo/config.toml) points here: include/ and lib/ of the wheel.
+        ln -sfn "$site" "$ROOT/libtorch"
+        stamp torch "$TORCH_VERSION"
+      fi
       ;;
     *)
       echo "error: unknown component \`$part\` (expected mujoco, assets or torch)" >&2

@@ -15,6 +15,8 @@
 //! | Prop. 3 (Eq. 72–81) | [`theory::prop3`] |
 //! | Prop. 1 | [`theory::prop1`] |
 //! | the certificate (JSON, Markdown) | [`certificate`] |
+//! | MuJoCo locomotion environments (feature `sim`) | `sim` |
+//! | the deep agent on libtorch (feature `deep`) | `deep` |
 //!
 //! Checkers are generic over [`num::Scalar`]: rational fixtures are decided exactly.
 
@@ -22,6 +24,8 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod certificate;
+#[cfg(feature = "deep")]
+pub mod deep;
 pub mod error;
 pub mod examples;
 pub mod mdp;

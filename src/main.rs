@@ -70,6 +70,20 @@ enum Command {
         #[command(subcommand)]
         command: EnvCommand,
     },
+    /// The deep agent's libtorch (needs a build with `--features deep`).
+    Deep {
+        #[command(subcommand)]
+        command: DeepCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum DeepCommand {
+    /// Print the libtorch version the binary was built against and the devices it can use.
+    Info {
+        #[arg(long, value_enum, default_value = "md")]
+        format: Format,
+    },
 }
 
 #[derive(Subcommand)]
@@ -113,6 +127,7 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> anyhow::Result<u8> {
     match cli.command {
         Command::Env { command } => env_command(command),
+        Command::Deep { command } => deep_command(command),
         Command::Fixtures => {
             for (name, desc) in luc::examples::list() {
                 println!("{name:20} {desc}");
@@ -191,6 +206,9 @@ fn env_command(c: EnvCommand) -> anyhow::Result<u8> {
             if policy != "random" {
                 anyhow::bail!("--policy: `{policy}` is not available (only `random` so far)");
             }
+            if episodes == 0 {
+                anyhow::bail!("--episodes: must be at least 1");
+            }
             let k = kind(&env)?;
             let results = random_rollouts(k, episodes, seed, true)?;
             println!("episode  return  length");
@@ -212,6 +230,34 @@ fn env_command(c: EnvCommand) -> anyhow::Result<u8> {
 fn env_command(_: EnvCommand) -> anyhow::Result<u8> {
     anyhow::bail!(
         "this luc was built without the `sim` feature: run scripts/native.sh mujoco assets, then cargo build --features sim"
+    )
+}
+
+#[cfg(feature = "deep")]
+fn deep_command(c: DeepCommand) -> anyhow::Result<u8> {
+    match c {
+        DeepCommand::Info { format } => {
+            let i = luc::deep::info();
+            match format {
+                Format::Json => println!("{}", serde_json::to_string_pretty(&i)?),
+                Format::Md => {
+                    println!("libtorch        {}", i.libtorch);
+                    println!("cuda_backend    {}", i.cuda_backend);
+                    println!("cuda_available  {}", i.cuda_available);
+                    println!("cuda_devices    {}", i.cuda_devices);
+                    println!("cudnn_available {}", i.cudnn_available);
+                    println!("cpu_threads     {}", i.cpu_threads);
+                }
+            }
+            Ok(0)
+        }
+    }
+}
+
+#[cfg(not(feature = "deep"))]
+fn deep_command(_: DeepCommand) -> anyhow::Result<u8> {
+    anyhow::bail!(
+        "this luc was built without the `deep` feature: run scripts/native.sh torch, then cargo build --features deep"
     )
 }
 

@@ -427,3 +427,78 @@ fn env_without_sim_feature_exits_2() {
     expect_code(&o, 2, "luc env info hopper");
     assert!(stderr(&o).contains("--features sim"), "{}", stderr(&o));
 }
+
+/// Without the `deep` feature, `luc deep` says how to get it and exits 2.
+#[cfg(not(feature = "deep"))]
+#[test]
+fn deep_without_deep_feature_exits_2() {
+    let o = luc(&["deep", "info"]);
+    expect_code(&o, 2, "luc deep info");
+    assert!(stderr(&o).contains("--features deep"), "{}", stderr(&o));
+}
+
+/// Issue 3's "done means": `luc env info hopper` prints the dimensions and bounds.
+#[cfg(feature = "sim")]
+#[test]
+fn env_info_hopper() {
+    let o = luc(&["env", "info", "hopper"]);
+    expect_code(&o, 0, "luc env info hopper");
+    let out = stdout(&o);
+    for line in [
+        "Hopper-v4",
+        "obs_dim      11",
+        "act_dim      3",
+        "action_low   [-1.0, -1.0, -1.0]",
+        "action_high  [1.0, 1.0, 1.0]",
+        "dt           0.008",
+        "time_limit   1000",
+    ] {
+        assert!(out.contains(line), "missing `{line}` in\n{out}");
+    }
+    let o = luc(&["env", "info", "ant"]);
+    expect_code(&o, 2, "luc env info ant");
+    assert!(
+        stderr(&o).contains("unknown environment `ant`"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+/// `luc env rollout hopper --policy random --episodes N` prints one return per episode and the
+/// mean; the same seed gives the same returns; an unknown policy is a usage error.
+#[cfg(feature = "sim")]
+#[test]
+fn env_rollout_hopper_random() {
+    let run = || {
+        luc(&[
+            "env",
+            "rollout",
+            "hopper",
+            "--policy",
+            "random",
+            "--episodes",
+            "3",
+            "--seed",
+            "7",
+        ])
+    };
+    let (a, b) = (run(), run());
+    expect_code(&a, 0, "luc env rollout hopper");
+    assert_eq!(stdout(&a), stdout(&b), "same seed, same returns");
+    let out = stdout(&a);
+    let rows: Vec<&str> = out
+        .lines()
+        .filter(|l| l.trim_start().starts_with(char::is_numeric))
+        .collect();
+    assert_eq!(rows.len(), 3, "{out}");
+    for r in rows {
+        let cols: Vec<&str> = r.split_whitespace().collect();
+        let ret: f64 = cols[1].parse().unwrap();
+        let len: usize = cols[2].parse().unwrap();
+        assert!(ret.is_finite() && (1..=1000).contains(&len), "{r}");
+    }
+    assert!(out.contains("mean return"), "{out}");
+    let o = luc(&["env", "rollout", "hopper", "--policy", "expert"]);
+    expect_code(&o, 2, "unknown policy");
+    assert!(stderr(&o).contains("--policy"), "{}", stderr(&o));
+}

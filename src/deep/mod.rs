@@ -1,0 +1,120 @@
+//! [feature `deep`] The deep half on libtorch 2.11.0 through `tch =0.24.0`.
+//!
+//! So far this module holds the toolchain layer that the agent (issue 5) stands on: which
+//! libtorch the binary was built against and runs with, and the choice of device. The library is
+//! found through `LIBTORCH` (`.cargo/config.toml`, the venv's torch package linked by
+//! `scripts/native.sh torch`), and `build.rs` gives every binary an rpath to it.
+
+use crate::error::{Error, Result};
+use serde::Serialize;
+use std::sync::OnceLock;
+use tch::{Cuda, Device};
+
+/// Loads libtorch's CUDA backend (`libtorch_cuda.so`, found through the binary's rpath) once, if
+/// this libtorch has one; returns whether it is loaded. libtorch registers CUDA only when that
+/// library is loaded, and `build.rs` does not link it so that commands without a network do not
+/// pay for loading it (with its NVIDIA libraries) at every start. Every function of this module
+/// that touches a device calls it first; call it before using `tch` on CUDA directly.
+pub fn load_cuda_backend() -> bool {
+    static LOADED: OnceLock<bool> = OnceLock::new();
+    *LOADED.get_or_init(|| {
+        // SAFETY: libtorch_cuda.so's initialisers only register the CUDA backend with the
+        // already loaded libtorch; the library is never unloaded.
+        match unsafe { libloading::Library::new("libtorch_cuda.so") } {
+            Ok(lib) => {
+                std::mem::forget(lib);
+                true
+            }
+            Err(_) => false,
+        }
+    })
+}
+
+/// The libtorch version read from the library's own files at build time (`build.rs`).
+pub const LIBTORCH_VERSION: &str = env!("LUC_LIBTORCH_VERSION");
+
+/// What the running libtorch offers.
+#[derive(Clone, Debug, Serialize)]
+pub struct TorchInfo {
+    /// The libtorch the binary was built against, e.g. `2.11.0+cu130`.
+    pub libtorch: String,
+    /// Whether libtorch's CUDA backend (`libtorch_cuda.so`) is present and loaded.
+    pub cuda_backend: bool,
+    /// Whether a CUDA device is usable now.
+    pub cuda_available: bool,
+    pub cuda_devices: i64,
+    pub cudnn_available: bool,
+    /// Intra-op CPU threads.
+    pub cpu_threads: i32,
+}
+
+/// The running libtorch's capabilities.
+pub fn info() -> TorchInfo {
+    let cuda_backend = load_cuda_backend();
+    TorchInfo {
+        cuda_backend,
+        libtorch: LIBTORCH_VERSION.to_string(),
+        cuda_available: Cuda::is_available(),
+        cuda_devices: Cuda::device_count(),
+        cudnn_available: Cuda::cudnn_is_available(),
+        cpu_threads: tch::get_num_threads(),
+    }
+}
+
+/// Parses a device name: `cpu`, `cuda` (device 0), `cuda:N`, or `auto` (the first CUDA device if
+/// one is usable, else the CPU). Asking for a CUDA device that is not there is an error, not a
+/// silent fall-back to the CPU.
+pub fn device(name: &str) -> Result<Device> {
+    load_cuda_backend();
+    let n = Cuda::device_count();
+    let cuda = |i: i64| {
+        if i < n {
+            Ok(Device::Cuda(i as usize))
+        } else if n == 0 {
+            Err(Error::Usage(format!(
+                "--device {name}: no CUDA device is usable here (libtorch {LIBTORCH_VERSION}); use cpu or auto"
+            )))
+        } else {
+            Err(Error::Usage(format!(
+                "--device {name}: CUDA device {i} does not exist ({n} device(s): 0..{})",
+                n - 1
+            )))
+        }
+    };
+    match name {
+        "cpu" => Ok(Device::Cpu),
+        "auto" => Ok(Device::cuda_if_available()),
+        "cuda" => cuda(0),
+        _ => match name.strip_prefix("cuda:").map(str::parse::<i64>) {
+            Some(Ok(i)) if i >= 0 => cuda(i),
+            _ => Err(Error::Usage(format!(
+                "--device {name}: expected cpu, cuda, cuda:N or auto"
+            ))),
+        },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn device_names() {
+        assert_eq!(device("cpu").unwrap(), Device::Cpu);
+        assert!(device("auto").is_ok());
+        for bad in ["gpu", "cuda:", "cuda:-1", "cuda:x", ""] {
+            let e = device(bad).unwrap_err().to_string();
+            assert!(
+                e.contains("expected cpu, cuda, cuda:N or auto"),
+                "{bad}: {e}"
+            );
+        }
+        let e = device("cuda:99").unwrap_err().to_string();
+        assert!(e.contains("--device cuda:99"), "{e}");
+    }
+
+    #[test]
+    fn built_against_the_pinned_libtorch() {
+        assert!(LIBTORCH_VERSION.starts_with("2.11.0"), "{LIBTORCH_VERSION}");
+    }
+}
