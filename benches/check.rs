@@ -119,6 +119,7 @@ fn instance(n: usize, seed: u64) -> Instance<f64> {
         threshold: Some(threshold(n)),
         horizon: None,
         dataset_states: DatasetStates::First,
+        linear: None,
     }
 }
 

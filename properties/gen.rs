@@ -14,7 +14,7 @@
 #![allow(dead_code)]
 
 use luc::mdp::{DatasetStates, Instance, Policy, Sample, TabularMdp, ZetaSource};
-use luc::num::{Rational, rational_to_f64};
+use luc::num::Rational;
 use num_bigint::BigInt;
 use num_traits::{One, Zero};
 use proptest::prelude::*;
@@ -375,53 +375,13 @@ fn build(shape: Shape, raw: Raw) -> Instance<Rational> {
         } else {
             DatasetStates::First
         },
+        linear: None,
     }
 }
 
 /// The same instance in `f64` (every number rounded to the nearest double).
 pub fn to_f64(inst: &Instance<Rational>) -> Instance<f64> {
-    let f = rational_to_f64;
-    let (n, m) = (inst.mdp.n_states, inst.mdp.n_actions);
-    let rows: Vec<Vec<(u32, f64)>> = (0..n * m)
-        .map(|k| {
-            inst.mdp
-                .transitions(k / m, k % m)
-                .iter()
-                .map(|(t, p)| (*t as u32, f(p)))
-                .collect()
-        })
-        .collect();
-    let mdp = TabularMdp::stochastic(
-        inst.mdp.state_names.clone(),
-        inst.mdp.action_names.clone(),
-        f(&inst.mdp.gamma),
-        rows,
-        inst.mdp.reward.as_ref().map(|r| r.iter().map(f).collect()),
-    );
-    Instance {
-        name: inst.name.clone(),
-        description: inst.description.clone(),
-        mdp,
-        dataset: inst
-            .dataset
-            .iter()
-            .map(|x| Sample {
-                s: x.s,
-                a: x.a,
-                r: f(&x.r),
-                next: x.next,
-            })
-            .collect(),
-        policy: Policy {
-            n_actions: m,
-            probs: inst.policy.probs.iter().map(f).collect(),
-        },
-        zeta: inst.zeta.iter().map(f).collect(),
-        zeta_source: inst.zeta_source.clone(),
-        threshold: inst.threshold.as_ref().map(f),
-        horizon: inst.horizon,
-        dataset_states: inst.dataset_states,
-    }
+    inst.to_f64()
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -754,6 +714,7 @@ impl Parts {
             threshold: Some(self.threshold.clone()),
             horizon: self.horizon,
             dataset_states: self.reading,
+            linear: None,
         }
     }
 

@@ -36,6 +36,14 @@ pub const TEACH: &[(&str, &str)] = &[
         "bellman-gap",
         include_str!("../fixtures/teach/bellman-gap.json"),
     ),
+    (
+        "linear-elliptical",
+        include_str!("../fixtures/teach/linear-elliptical.json"),
+    ),
+    (
+        "prop2-stochastic",
+        include_str!("../fixtures/teach/prop2-stochastic.json"),
+    ),
 ];
 
 /// The default example of `luc check`.

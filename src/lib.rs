@@ -28,10 +28,13 @@ pub mod certificate;
 pub mod deep;
 pub mod error;
 pub mod examples;
+pub mod experiment;
+pub mod io;
 pub mod mdp;
 pub mod num;
 #[cfg(feature = "sim")]
 pub mod sim;
+pub mod solve;
 pub mod theory;
 pub mod uncertainty;
 

@@ -70,10 +70,61 @@ enum Command {
         #[command(subcommand)]
         command: EnvCommand,
     },
+    /// Experiments that decide the paper's claims about the method on many instances.
+    Experiment {
+        #[command(subcommand)]
+        command: ExperimentCommand,
+    },
     /// The deep agent's libtorch (needs a build with `--features deep`).
     Deep {
         #[command(subcommand)]
         command: DeepCommand,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum PolicyArg {
+    Softmax,
+    Greedy,
+    Proportional,
+}
+
+#[derive(Subcommand)]
+enum ExperimentCommand {
+    /// Proposition 2: does the LUC value estimation induce a Lyapunov policy? Runs LUC and the
+    /// baseline on random offline problems, decides Definitions 3 and 2 for their policies, prints
+    /// the counts and writes failing instances as fixtures with certificates. Exit 1 if some LUC
+    /// policy is not Lyapunov (a counterexample), 0 if none is, 2 on bad input.
+    Prop2 {
+        /// Number of random problems (overrides the config's).
+        #[arg(long)]
+        instances: Option<usize>,
+        /// Problem i uses seed S + i (overrides the config's).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// A JSON file with the experiment's configuration (`Prop2Config`; missing fields take
+        /// their defaults). `--print-config` shows the defaults.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// How π is read off f (overrides the config's): softmax (with --temperature), greedy
+        /// (τ → 0) or proportional (the literal "π ∝ f").
+        #[arg(long, value_enum)]
+        policy: Option<PolicyArg>,
+        /// The softmax temperature τ (with --policy softmax; default 0.1).
+        #[arg(long)]
+        temperature: Option<f64>,
+        /// The threshold c: `behaviour-max` (max over D of ζ(s, π̂_β)), `policy-max` (max over D
+        /// of ζ(s, π): only condition (2) is then tested) or a number.
+        #[arg(long)]
+        threshold: Option<String>,
+        /// Print the configuration that would be used, as JSON, and exit.
+        #[arg(long)]
+        print_config: bool,
+        /// Where failing instances are written (fixture + certificate each).
+        #[arg(long, default_value = "target/luc-experiments/prop2")]
+        out: PathBuf,
+        #[arg(long, value_enum, default_value = "md")]
+        format: Format,
     },
 }
 
@@ -128,6 +179,7 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
     match cli.command {
         Command::Env { command } => env_command(command),
         Command::Deep { command } => deep_command(command),
+        Command::Experiment { command } => experiment_command(command),
         Command::Fixtures => {
             for (name, desc) in luc::examples::list() {
                 println!("{name:20} {desc}");
@@ -233,6 +285,112 @@ fn env_command(_: EnvCommand) -> anyhow::Result<u8> {
     )
 }
 
+fn experiment_command(c: ExperimentCommand) -> anyhow::Result<u8> {
+    use luc::experiment::prop2::{self, Prop2Config};
+    match c {
+        ExperimentCommand::Prop2 {
+            instances,
+            seed,
+            config,
+            policy,
+            temperature,
+            threshold,
+            print_config,
+            out,
+            format,
+        } => {
+            use luc::experiment::prop2::ThresholdRule;
+            use luc::solve::PolicyForm;
+            let mut cfg: Prop2Config = match &config {
+                None => Prop2Config::default(),
+                Some(p) => {
+                    let text = std::fs::read_to_string(p)
+                        .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+                    let de = &mut serde_json::Deserializer::from_str(&text);
+                    serde_path_to_error::deserialize(de).map_err(|e| {
+                        anyhow::anyhow!("{}: {}: {}", p.display(), e.path(), e.inner())
+                    })?
+                }
+            };
+            if let Some(n) = instances {
+                cfg.instances = n;
+            }
+            if let Some(s) = seed {
+                cfg.seed = s;
+            }
+            let tau = match (temperature, cfg.estimation.policy) {
+                (Some(t), _) => t,
+                (None, PolicyForm::Softmax { temperature }) => temperature,
+                (None, _) => 0.1,
+            };
+            match policy {
+                Some(PolicyArg::Softmax) => {
+                    cfg.estimation.policy = PolicyForm::Softmax { temperature: tau }
+                }
+                Some(PolicyArg::Greedy) => cfg.estimation.policy = PolicyForm::Greedy,
+                Some(PolicyArg::Proportional) => cfg.estimation.policy = PolicyForm::Proportional,
+                None => {
+                    if let (Some(t), PolicyForm::Softmax { .. }) =
+                        (temperature, cfg.estimation.policy)
+                    {
+                        cfg.estimation.policy = PolicyForm::Softmax { temperature: t };
+                    } else if temperature.is_some() {
+                        anyhow::bail!("--temperature: only with --policy softmax");
+                    }
+                }
+            }
+            if let Some(t) = threshold {
+                cfg.threshold = match t.as_str() {
+                    "behaviour-max" | "behavior-max" => ThresholdRule::BehaviourMax,
+                    "policy-max" => ThresholdRule::PolicyMax,
+                    v => match v.parse::<f64>() {
+                        Ok(c) if c.is_finite() && c >= 0.0 => ThresholdRule::Value { c },
+                        _ => anyhow::bail!(
+                            "--threshold: `{t}` is not `behaviour-max`, `policy-max` or a number ≥ 0"
+                        ),
+                    },
+                };
+            }
+            if print_config {
+                println!("{}", serde_json::to_string_pretty(&cfg)?);
+                return Ok(0);
+            }
+            let bar = indicatif::ProgressBar::new(cfg.instances as u64);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{bar:30} {pos}/{len} problems {elapsed} ({per_sec})",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            let t0 = std::time::Instant::now();
+            let report = prop2::run(&cfg, &bar)?;
+            bar.finish_and_clear();
+            let written = report.write_failures(&out)?;
+            match format {
+                Format::Md => {
+                    println!(
+                        "# Proposition 2 on {} random problems (seed {})\n",
+                        cfg.instances, cfg.seed
+                    );
+                    print!("{}", report.table());
+                    println!(
+                        "\n{} files of failing instances (fixture + certificate) in {} ({:.1} s).",
+                        written.len(),
+                        out.display(),
+                        t0.elapsed().as_secs_f64()
+                    );
+                }
+                Format::Json => println!("{}", serde_json::to_string_pretty(&report)?),
+            }
+            let refuted = report
+                .rows
+                .iter()
+                .any(|r| r.method == "luc" && r.lyapunov[1] > 0);
+            Ok(if refuted { 1 } else { 0 })
+        }
+    }
+}
+
 #[cfg(feature = "deep")]
 fn deep_command(c: DeepCommand) -> anyhow::Result<u8> {
     match c {
@@ -331,26 +489,6 @@ fn check<S: Scalar>(mut inst: Instance<S>, o: &Opts) -> anyhow::Result<u8> {
     Ok(report.certificate.summary.exit_code as u8)
 }
 
-/// Writes through a temporary file in the same directory and renames it into place.
 fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .and_then(|n| n.to_str())
-        .unwrap_or("certificate");
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
-    let res = (|| -> std::io::Result<()> {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(e) = res {
-        let _ = std::fs::remove_file(&tmp);
-        anyhow::bail!("{}: {e}", path.display());
-    }
-    Ok(())
+    Ok(luc::io::write_atomic(path, bytes)?)
 }

@@ -20,7 +20,7 @@ const CLAIMS: [&str; 10] = [
     "prop1.existence",
 ];
 
-const BUILT_IN: [&str; 9] = [
+const BUILT_IN: [&str; 11] = [
     "figure1-lyapunov",
     "figure1-myopic",
     "thm1-gap",
@@ -30,6 +30,8 @@ const BUILT_IN: [&str; 9] = [
     "vacuous-region",
     "prop3-escape",
     "bellman-gap",
+    "linear-elliptical",
+    "prop2-stochastic",
 ];
 
 fn luc(args: &[&str]) -> Output {
@@ -102,7 +104,7 @@ fn check_without_argument_prints_the_default_markdown_certificate() {
 }
 
 #[test]
-fn fixtures_lists_the_nine_built_in_examples() {
+fn fixtures_lists_every_built_in_example() {
     let o = luc(&["fixtures"]);
     expect_code(&o, 0, "luc fixtures");
     let out = stdout(&o);
@@ -501,4 +503,74 @@ fn env_rollout_hopper_random() {
     let o = luc(&["env", "rollout", "hopper", "--policy", "expert"]);
     expect_code(&o, 2, "unknown policy");
     assert!(stderr(&o).contains("--policy"), "{}", stderr(&o));
+}
+
+/// `luc experiment prop2`: the table, exit 1 (Prop. 2 refuted), the shrunk failing instances
+/// written with their certificates and a manifest that the next run replaces; each written fixture
+/// reproduces its verdict with `luc check`; bad options and configs exit 2 naming the field.
+#[test]
+fn experiment_prop2_end_to_end() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("p2");
+    let stray = dir.path().join("keep.txt");
+    std::fs::write(&stray, "not ours").unwrap();
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "experiment",
+            "prop2",
+            "--instances",
+            "40",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        luc(&args)
+    };
+    let o = run(&["--policy", "greedy"]);
+    expect_code(&o, 1, "prop2 refutes");
+    let md = stdout(&o);
+    assert!(md.contains("| luc | ensemble | 40 |"), "{md}");
+    assert!(md.contains("| baseline | bellman_gap | 40 |"), "{md}");
+    let manifest: Vec<String> =
+        serde_json::from_str(&std::fs::read_to_string(out.join("prop2-manifest.json")).unwrap())
+            .unwrap();
+    assert!(!manifest.is_empty());
+    for name in &manifest {
+        let p = out.join(name);
+        assert!(p.exists(), "{name}");
+        if !name.ends_with(".cert.json") {
+            let c = luc(&["check", p.to_str().unwrap(), "--format", "json"]);
+            expect_code(&c, 1, name);
+            assert_eq!(
+                json_of(&c)["claims"]["def3.lyapunov"]["holds"],
+                false,
+                "{name}"
+            );
+        }
+    }
+    // A second run replaces the first run's files, and only those.
+    let o = run(&["--seed", "1000"]);
+    expect_code(&o, 1, "second run");
+    let now: Vec<String> =
+        serde_json::from_str(&std::fs::read_to_string(out.join("prop2-manifest.json")).unwrap())
+            .unwrap();
+    for name in manifest.iter().filter(|n| !now.contains(n)) {
+        assert!(!out.join(name).exists(), "stale {name}");
+    }
+    assert!(stray.exists());
+    // The configuration: printed, read back, and validated.
+    let o = luc(&["experiment", "prop2", "--print-config"]);
+    expect_code(&o, 0, "--print-config");
+    let cfg: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(cfg["instances"], 1000);
+    let bad = dir.path().join("bad.json");
+    std::fs::write(&bad, r#"{"estimation": {"beta_hatt": 1}}"#).unwrap();
+    let o = luc(&["experiment", "prop2", "--config", bad.to_str().unwrap()]);
+    expect_code(&o, 2, "bad config");
+    assert!(stderr(&o).contains("estimation"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("beta_hatt"), "{}", stderr(&o));
+    let o = luc(&["experiment", "prop2", "--threshold", "lots"]);
+    expect_code(&o, 2, "bad threshold");
+    let o = luc(&["experiment", "prop2", "--instances", "0"]);
+    expect_code(&o, 2, "zero instances");
 }

@@ -196,12 +196,12 @@ const CASES: &[(&str, &str, Msg)] = &[
     (
         "both-next-and-transitions",
         "transitions",
-        Exact("give either `next` (deterministic) or `transitions`, not both"),
+        Exact("give one of `next` (deterministic), `transitions` or `mu` (linear), not several"),
     ),
     (
         "neither-next-nor-transitions",
         "next",
-        Exact("missing: give `next` (deterministic M) or `transitions`"),
+        Exact("missing: give `next` (deterministic M), `transitions` or `mu` (linear)"),
     ),
     (
         "both-zeta-and-uncertainty",
@@ -211,12 +211,65 @@ const CASES: &[(&str, &str, Msg)] = &[
     (
         "unknown-uncertainty-kind",
         "uncertainty.kind",
-        Exact("unknown kind `ensemble` (expected `bellman_gap`)"),
+        Exact("unknown kind `ensemble` (expected `bellman_gap` or `elliptical`)"),
     ),
     (
         "unknown-uncertainty-backup",
         "uncertainty.backup",
         Exact("unknown backup `min` (expected `policy` or `max`)"),
+    ),
+    (
+        "bellman-gap-without-f",
+        "uncertainty.f",
+        Exact("missing: `bellman_gap` needs the value function f(s,a) of Eq. 4"),
+    ),
+    // Linear MDPs.
+    (
+        "linear-mu-negative",
+        "mu[1]",
+        Exact("P(b|a,x) = ⟨φ(a,x), μ(b)⟩ = -1/2 is negative"),
+    ),
+    (
+        "linear-mu-sum",
+        "features[0][0]",
+        Exact("P(·|a,x) = ⟨φ(a,x), μ(·)⟩ sums to 5/6"),
+    ),
+    (
+        "linear-feature-dimension",
+        "features[1][0]",
+        Exact("has 3 entries, expected 2 (the dimension d of features[0][0])"),
+    ),
+    (
+        "linear-mu-without-features",
+        "mu",
+        Exact("needs the `features` φ(s,a) of a linear MDP"),
+    ),
+    (
+        "linear-mu-and-next",
+        "mu",
+        Exact("give one of `next` (deterministic), `transitions` or `mu` (linear), not several"),
+    ),
+    (
+        "linear-theta-and-reward",
+        "theta",
+        Exact("give either `reward` or `theta`, not both"),
+    ),
+    (
+        "elliptical-without-features",
+        "uncertainty.kind",
+        Exact("`elliptical` needs the `features` φ(s,a) of a linear MDP"),
+    ),
+    (
+        "elliptical-singular",
+        "uncertainty.lambda",
+        Exact(
+            "Λ = λI + Σ_D φφᵀ (λ = 0, |D| = 1, d = 2) is not positive definite: the dataset's features do not span ℝ^2; use λ > 0",
+        ),
+    ),
+    (
+        "elliptical-with-f",
+        "uncertainty.f",
+        Exact("not a parameter of the `elliptical` kind (it takes `beta` and `lambda`)"),
     ),
     // Options.
     (

@@ -75,15 +75,28 @@ fn teaching_verdicts() {
             &["thm1.literal", "prop3.bound"],
         ),
         ("bellman-gap", Some(true), Some(true), &[]),
+        ("linear-elliptical", Some(true), Some(true), &[]),
+        ("prop2-stochastic", Some(true), Some(false), &[]),
     ];
     for (name, reliable, lyapunov, cex) in expect {
         let text = luc::examples::get(name).unwrap();
-        let inst = fixture::parse(text, name, name).unwrap();
-        let AnyInstance::Exact(i) = inst else {
-            panic!("{name} should be exact")
+        // Every teaching example is exact except the linear one (its bonus has a square root).
+        let s = match fixture::parse(text, name, name).unwrap() {
+            AnyInstance::Exact(i) => {
+                luc::certificate::certify(&i, &Settings::default())
+                    .unwrap()
+                    .certificate
+                    .summary
+            }
+            AnyInstance::Float(i) => {
+                assert_eq!(*name, "linear-elliptical", "{name} should be exact");
+                luc::certificate::certify(&i, &Settings::default())
+                    .unwrap()
+                    .certificate
+                    .summary
+            }
         };
-        let r = luc::certificate::certify(&i, &Settings::default()).unwrap();
-        let s = &r.certificate.summary;
+        let s = &s;
         assert_eq!(s.reliable, *reliable, "{name}: reliable");
         assert_eq!(s.lyapunov, *lyapunov, "{name}: lyapunov");
         assert_eq!(

@@ -5,9 +5,10 @@
 //! the right length, probabilities, γ, ζ ≥ 0, the dataset against a deterministic `M`) and reports
 //! the path and the offending values, e.g. `transitions[3][1]: probabilities sum to 7/10`.
 
+use super::linear::{self, LinearMdp};
 use super::{DatasetStates, Instance, Policy, Sample, TabularMdp, ZetaSource};
 use crate::error::{Error, Result};
-use crate::num::{Num, Rational, Scalar, fmt_rational, parse_rational};
+use crate::num::{Num, Rational, Scalar, parse_rational};
 use crate::uncertainty;
 use serde::Deserialize;
 use serde::de::{self, Deserializer, Visitor};
@@ -246,13 +247,18 @@ impl<'de, T: Deserialize<'de>> Deserialize<'de> for Rows<T> {
     }
 }
 
-/// `"uncertainty": {"kind": "bellman_gap", "f": [[...]], ...}` (Eq. 4).
+/// `"uncertainty": {"kind": "bellman_gap", "f": [[...]], ...}` (Eq. 4), or
+/// `{"kind": "elliptical", "beta": β, "lambda": λ}` (PEVI's `β·‖φ‖_{Λ⁻¹}`, needs `features`).
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawUncertainty {
     pub kind: String,
-    /// The value function `f(s,a)`, one row per state.
-    pub f: Rows<RawNum>,
+    /// [`bellman_gap`] The value function `f(s,a)`, one row per state.
+    pub f: Option<Rows<RawNum>>,
+    /// [`elliptical`] The scale β (default 1).
+    pub beta: Option<RawNum>,
+    /// [`elliptical`] The ridge λ of `Λ = λI + Σ_D φφᵀ` (default 1).
+    pub lambda: Option<RawNum>,
     /// `"policy"` (default): `V(s') = Σ π(a'|s') f(s',a')`; `"max"`: `V(s') = max_a f(s',a)`.
     pub backup: Option<String>,
     /// `"known"` (default): `T` and `T̂` share `r`; `"empirical"`: `T̂` uses the dataset's mean reward.
@@ -296,6 +302,12 @@ pub struct RawFixture {
     /// Per state, per action, a distribution `[[s', p], ...]`.
     pub transitions: Option<Rows<Distribution>>,
     pub reward: Option<Rows<RawNum>>,
+    /// Linear MDPs: `φ(s,a) ∈ ℝ^d`, per state, per action.
+    pub features: Option<Rows<Vec<RawNum>>>,
+    /// Linear MDPs: `μ(s') ∈ ℝ^d` per state, giving `P(s'|s,a) = ⟨φ(s,a), μ(s')⟩`.
+    pub mu: Option<Rows<RawNum>>,
+    /// Linear MDPs: `θ ∈ ℝ^d`, giving `r(s,a) = ⟨φ(s,a), θ⟩`.
+    pub theta: Option<Vec<RawNum>>,
     #[serde(default)]
     pub dataset: Vec<(Ref, Ref, RawNum, Ref)>,
     pub zeta: Option<Rows<RawNum>>,
@@ -450,8 +462,14 @@ fn has_float(raw: &RawFixture) -> bool {
         || raw.dataset.iter().any(|t| f(&t.2))
         || rows(&raw.zeta)
         || raw.uncertainty.as_ref().is_some_and(|u| {
-            u.f.cells.iter().any(f) || matches!(&u.unvisited, Some(RawUnvisited::Value(v)) if f(v))
+            // The elliptical bonus has a square root: it is computed, and checked, in f64.
+            u.kind == "elliptical"
+                || u.f.iter().any(|t| t.cells.iter().any(f))
+                || matches!(&u.unvisited, Some(RawUnvisited::Value(v)) if f(v))
         })
+        || raw.features.iter().flat_map(|t| &t.cells).flatten().any(f)
+        || rows(&raw.mu)
+        || raw.theta.iter().flatten().any(f)
         || raw.policy.cells.iter().any(f)
         || raw.threshold.as_ref().is_some_and(f)
 }
@@ -728,19 +746,77 @@ pub fn build<S: Scalar>(
         return Err(ctx.err("states", "the state-action table is too large"));
     }
 
+    let linear = linear_parts::<S>(
+        (raw.features.take(), raw.mu.take(), raw.theta.take()),
+        n,
+        m,
+        &ctx,
+    )?;
+    let reward = match (&raw.reward, linear.as_ref().and_then(|l| l.rewards())) {
+        (Some(_), Some(_)) => {
+            return Err(ctx.err("theta", "give either `reward` or `theta`, not both"));
+        }
+        (Some(r), None) => Some(table(r, n, m, "reward", &ctx, None)?),
+        (None, r) => r,
+    };
+    raw.reward = None;
+
     // Each raw table is taken out of `raw` and dropped once converted, to bound the peak memory.
     let (next, transitions) = (raw.next.take(), raw.transitions.take());
+    let from_mu = linear.as_ref().is_some_and(|l| l.mu.is_some());
+    let given = [next.is_some(), transitions.is_some(), from_mu];
+    if given.iter().filter(|&&g| g).count() > 1 {
+        let field = if from_mu { "mu" } else { "transitions" };
+        return Err(ctx.err(
+            field,
+            "give one of `next` (deterministic), `transitions` or `mu` (linear), not several",
+        ));
+    }
     let mdp = match (&next, &transitions) {
-        (Some(_), Some(_)) => {
-            return Err(ctx.err(
-                "transitions",
-                "give either `next` (deterministic) or `transitions`, not both",
-            ));
+        (Some(_), Some(_)) => unreachable!("rejected above"),
+        (None, None) if from_mu => {
+            let l = linear.as_ref().expect("from_mu");
+            let rows = l.kernel(1e-9).map_err(|e| match e {
+                linear::KernelError::Negative { s, a, next, p } => ctx.err(
+                    format!("mu[{next}]"),
+                    format!(
+                        "P({}|{},{}) = ⟨φ({},{}), μ({})⟩ = {} is negative",
+                        states.list[next],
+                        states.list[s],
+                        actions.list[a],
+                        states.list[s],
+                        actions.list[a],
+                        states.list[next],
+                        p.show()
+                    ),
+                ),
+                linear::KernelError::Sum { s, a, sum } => {
+                    let (sn, an) = (&states.list[s], &actions.list[a]);
+                    ctx.err(
+                        format!("features[{s}][{a}]"),
+                        if S::EXACT {
+                            format!("P(·|{sn},{an}) = ⟨φ({sn},{an}), μ(·)⟩ sums to {}", sum.show())
+                        } else {
+                            format!(
+                                "P(·|{sn},{an}) = ⟨φ({sn},{an}), μ(·)⟩ sums to {} (more than 1e-9 from 1)",
+                                sum.as_f64()
+                            )
+                        },
+                    )
+                }
+            })?;
+            TabularMdp::stochastic(
+                states.list.clone(),
+                actions.list.clone(),
+                gamma.clone(),
+                rows,
+                reward,
+            )
         }
         (None, None) => {
             return Err(ctx.err(
                 "next",
-                "missing: give `next` (deterministic M) or `transitions`",
+                "missing: give `next` (deterministic M), `transitions` or `mu` (linear)",
             ));
         }
         (Some(next), None) => {
@@ -754,11 +830,6 @@ pub fn build<S: Scalar>(
                     tab.push(ctx.resolve(r, &states, p, "state")? as u32);
                 }
             }
-            let reward = raw
-                .reward
-                .as_ref()
-                .map(|r| table(r, n, m, "reward", &ctx, None))
-                .transpose()?;
             TabularMdp::deterministic(
                 states.list.clone(),
                 actions.list.clone(),
@@ -812,11 +883,6 @@ pub fn build<S: Scalar>(
                     rows.push(merged);
                 }
             }
-            let reward = raw
-                .reward
-                .as_ref()
-                .map(|r| table(r, n, m, "reward", &ctx, None))
-                .transpose()?;
             TabularMdp::stochastic(
                 states.list.clone(),
                 actions.list.clone(),
@@ -907,14 +973,66 @@ pub fn build<S: Scalar>(
             table::<S>(z, n, m, "zeta", &ctx, Some("ζ"))?,
             ZetaSource::Explicit,
         ),
+        (None, Some(u)) if u.kind == "elliptical" => {
+            for (field, given) in [
+                ("f", u.f.is_some()),
+                ("backup", u.backup.is_some()),
+                ("reward", u.reward.is_some()),
+                ("unvisited", u.unvisited.is_some()),
+            ] {
+                if given {
+                    return Err(ctx.err(
+                        format!("uncertainty.{field}"),
+                        "not a parameter of the `elliptical` kind (it takes `beta` and `lambda`)",
+                    ));
+                }
+            }
+            let Some(l) = &linear else {
+                return Err(ctx.err(
+                    "uncertainty.kind",
+                    "`elliptical` needs the `features` φ(s,a) of a linear MDP",
+                ));
+            };
+            let param = |v: &Option<RawNum>, name: &str| -> Result<f64> {
+                match v {
+                    None => Ok(1.0),
+                    Some(x) => Ok(ctx.nonneg::<f64>(x, || format!("uncertainty.{name}"), name)?),
+                }
+            };
+            let (beta, lambda) = (param(&u.beta, "beta")?, param(&u.lambda, "lambda")?);
+            let g = l
+                .elliptical_bonus(&dataset, beta, lambda)
+                .map_err(|e| ctx.err("uncertainty.lambda", e.to_string()))?;
+            (
+                g.into_iter().map(|x| S::from_num(&Num::Float(x))).collect(),
+                ZetaSource::Elliptical { beta, lambda },
+            )
+        }
         (None, Some(u)) => {
             if u.kind != "bellman_gap" {
                 return Err(ctx.err(
                     "uncertainty.kind",
-                    format!("unknown kind `{}` (expected `bellman_gap`)", u.kind),
+                    format!(
+                        "unknown kind `{}` (expected `bellman_gap` or `elliptical`)",
+                        u.kind
+                    ),
                 ));
             }
-            let f = table::<S>(&u.f, n, m, "uncertainty.f", &ctx, None)?;
+            for (field, given) in [("beta", u.beta.is_some()), ("lambda", u.lambda.is_some())] {
+                if given {
+                    return Err(ctx.err(
+                        format!("uncertainty.{field}"),
+                        "not a parameter of the `bellman_gap` kind",
+                    ));
+                }
+            }
+            let Some(fr) = &u.f else {
+                return Err(ctx.err(
+                    "uncertainty.f",
+                    "missing: `bellman_gap` needs the value function f(s,a) of Eq. 4",
+                ));
+            };
+            let f = table::<S>(fr, n, m, "uncertainty.f", &ctx, None)?;
             let backup = match u.backup.as_deref().unwrap_or("policy") {
                 "policy" => uncertainty::Backup::Policy,
                 "max" => uncertainty::Backup::Max,
@@ -973,15 +1091,123 @@ pub fn build<S: Scalar>(
         threshold,
         horizon,
         dataset_states,
+        linear,
     })
 }
 
-/// Writes a rational instance back as a fixture (used to commit counterexamples found by search).
-pub fn to_json(inst: &Instance<Rational>) -> serde_json::Value {
+/// Reads `features`, `mu` and `theta` (a linear MDP), checking their shapes.
+type RawLinear = (
+    Option<Rows<Vec<RawNum>>>,
+    Option<Rows<RawNum>>,
+    Option<Vec<RawNum>>,
+);
+
+fn linear_parts<S: Scalar>(
+    (features, raw_mu, raw_theta): RawLinear,
+    n: usize,
+    m: usize,
+    ctx: &Ctx,
+) -> Result<Option<LinearMdp<S>>> {
+    let Some(feat) = features else {
+        for (field, given) in [("mu", raw_mu.is_some()), ("theta", raw_theta.is_some())] {
+            if given {
+                return Err(ctx.err(field, "needs the `features` φ(s,a) of a linear MDP"));
+            }
+        }
+        return Ok(None);
+    };
+    check_len(
+        feat.len(),
+        n,
+        || "features".into(),
+        "one row per state",
+        ctx,
+    )?;
+    let mut d = None;
+    let mut phi = Vec::new();
+    for (s, row) in feat.iter().enumerate() {
+        check_len(
+            row.len(),
+            m,
+            || format!("features[{s}]"),
+            "one feature vector per action",
+            ctx,
+        )?;
+        for (a, v) in row.iter().enumerate() {
+            let dim = *d.get_or_insert(v.len());
+            if dim == 0 {
+                return Err(ctx.err("features[0][0]", "a feature vector must not be empty"));
+            }
+            check_len(
+                v.len(),
+                dim,
+                || format!("features[{s}][{a}]"),
+                "the dimension d of features[0][0]",
+                ctx,
+            )?;
+            if phi.is_empty() {
+                phi.reserve(n * m * dim);
+            }
+            for (i, x) in v.iter().enumerate() {
+                phi.push(ctx.num::<S>(x, || format!("features[{s}][{a}][{i}]"))?);
+            }
+        }
+    }
+    let d = d.unwrap_or(0);
+    let mu = match raw_mu {
+        None => None,
+        Some(rows) => {
+            check_len(rows.len(), n, || "mu".into(), "one row per state", ctx)?;
+            let mut mu = Vec::with_capacity(n * d);
+            for (t, row) in rows.iter().enumerate() {
+                check_len(
+                    row.len(),
+                    d,
+                    || format!("mu[{t}]"),
+                    "the feature dimension d",
+                    ctx,
+                )?;
+                for (i, x) in row.iter().enumerate() {
+                    mu.push(ctx.num::<S>(x, || format!("mu[{t}][{i}]"))?);
+                }
+            }
+            Some(mu)
+        }
+    };
+    let theta = match raw_theta {
+        None => None,
+        Some(v) => {
+            check_len(
+                v.len(),
+                d,
+                || "theta".into(),
+                "the feature dimension d",
+                ctx,
+            )?;
+            let mut th = Vec::with_capacity(d);
+            for (i, x) in v.iter().enumerate() {
+                th.push(ctx.num::<S>(x, || format!("theta[{i}]"))?);
+            }
+            Some(th)
+        }
+    };
+    Ok(Some(LinearMdp {
+        n_states: n,
+        n_actions: m,
+        dim: d,
+        phi,
+        mu,
+        theta,
+    }))
+}
+
+/// Writes an instance back as a fixture (used to commit counterexamples found by search): exact
+/// numbers as `"p/q"` strings, f64 numbers as JSON numbers. ζ is written as a table.
+pub fn to_json<S: Scalar>(inst: &Instance<S>) -> serde_json::Value {
     use serde_json::{Value, json};
     let (n, m) = (inst.mdp.n_states, inst.mdp.n_actions);
-    let q = |r: &Rational| Value::String(fmt_rational(r));
-    let rows = |v: &[Rational]| -> Value {
+    let q = |r: &S| r.to_json();
+    let rows = |v: &[S]| -> Value {
         Value::Array(
             (0..n)
                 .map(|s| Value::Array((0..m).map(|a| q(&v[s * m + a])).collect()))

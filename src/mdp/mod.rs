@@ -5,6 +5,7 @@
 //! `T^π f(s,a) = r(s,a) + γ Σ_{s'} P(s'|s,a) Σ_{a'} π(a'|s') f(s',a')`.
 
 pub mod fixture;
+pub mod linear;
 
 use crate::num::Scalar;
 use serde::Serialize;
@@ -265,6 +266,8 @@ pub enum ZetaSource {
         reward: String,
         unvisited: String,
     },
+    /// PEVI's elliptical bonus `β·sqrt(φᵀΛ⁻¹φ)`, `Λ = λI + Σ_D φφᵀ`, on a linear MDP (f64).
+    Elliptical { beta: f64, lambda: f64 },
 }
 
 /// Everything a check needs: the MDP, D, π, ζ and the threshold `c`.
@@ -281,12 +284,69 @@ pub struct Instance<S: Scalar> {
     pub threshold: Option<S>,
     pub horizon: Option<usize>,
     pub dataset_states: DatasetStates,
+    /// The linear structure (features, and μ, θ where given) of a linear MDP.
+    pub linear: Option<linear::LinearMdp<S>>,
 }
 
 impl<S: Scalar> Instance<S> {
     /// `ζ(s,π) = Σ_a π(a|s) ζ(s,a)` for every state (Definition 1's `ζ_f(s,π)`).
     pub fn zeta_pi(&self) -> Vec<S> {
         zeta_pi(&self.policy, &self.zeta, self.mdp.n_states)
+    }
+
+    /// The same instance in `f64` (every number rounded to the nearest double).
+    pub fn to_f64(&self) -> Instance<f64> {
+        let f = |x: &S| x.as_f64();
+        let (n, m) = (self.mdp.n_states, self.mdp.n_actions);
+        let rows: Vec<Vec<(u32, f64)>> = (0..n * m)
+            .map(|k| {
+                self.mdp
+                    .transitions(k / m, k % m)
+                    .iter()
+                    .map(|(t, p)| (*t as u32, f(p)))
+                    .collect()
+            })
+            .collect();
+        let mdp = TabularMdp::stochastic(
+            self.mdp.state_names.clone(),
+            self.mdp.action_names.clone(),
+            f(&self.mdp.gamma),
+            rows,
+            self.mdp.reward.as_ref().map(|r| r.iter().map(f).collect()),
+        );
+        let fv = |v: &[S]| v.iter().map(f).collect::<Vec<f64>>();
+        Instance {
+            name: self.name.clone(),
+            description: self.description.clone(),
+            mdp,
+            dataset: self
+                .dataset
+                .iter()
+                .map(|x| Sample {
+                    s: x.s,
+                    a: x.a,
+                    r: f(&x.r),
+                    next: x.next,
+                })
+                .collect(),
+            policy: Policy {
+                n_actions: m,
+                probs: fv(&self.policy.probs),
+            },
+            zeta: fv(&self.zeta),
+            zeta_source: self.zeta_source.clone(),
+            threshold: self.threshold.as_ref().map(f),
+            horizon: self.horizon,
+            dataset_states: self.dataset_states,
+            linear: self.linear.as_ref().map(|l| linear::LinearMdp {
+                n_states: l.n_states,
+                n_actions: l.n_actions,
+                dim: l.dim,
+                phi: fv(&l.phi),
+                mu: l.mu.as_deref().map(fv),
+                theta: l.theta.as_deref().map(fv),
+            }),
+        }
     }
 
     /// The same instance with states renamed by `perm` (for invariance properties).
@@ -323,6 +383,32 @@ impl<S: Scalar> Instance<S> {
             threshold: self.threshold.clone(),
             horizon: self.horizon,
             dataset_states: self.dataset_states,
+            linear: self.linear.as_ref().map(|l| {
+                let d = l.dim;
+                let mut phi = vec![S::zero(); l.phi.len()];
+                for s in 0..n {
+                    for a in 0..m {
+                        let (from, to) = ((s * m + a) * d, (perm[s] * m + a) * d);
+                        phi[to..to + d].clone_from_slice(&l.phi[from..from + d]);
+                    }
+                }
+                let mu = l.mu.as_ref().map(|mu| {
+                    let mut out = vec![S::zero(); mu.len()];
+                    for s in 0..n {
+                        out[perm[s] * d..(perm[s] + 1) * d]
+                            .clone_from_slice(&mu[s * d..(s + 1) * d]);
+                    }
+                    out
+                });
+                linear::LinearMdp {
+                    n_states: n,
+                    n_actions: m,
+                    dim: d,
+                    phi,
+                    mu,
+                    theta: l.theta.clone(),
+                }
+            }),
         }
     }
 }

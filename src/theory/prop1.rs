@@ -158,45 +158,6 @@ pub fn invariant_set_with<S: Scalar>(
     (in_w, rank, killer, good)
 }
 
-/// Solves `A x = b` by Gaussian elimination with partial pivoting (exact for rationals).
-fn solve<S: Scalar>(mut a: Vec<Vec<S>>, mut b: Vec<S>) -> Option<Vec<S>> {
-    let n = b.len();
-    for col in 0..n {
-        let piv = (col..n).max_by(|&i, &j| {
-            a[i][col]
-                .abs()
-                .partial_cmp(&a[j][col].abs())
-                .unwrap_or(std::cmp::Ordering::Equal)
-        })?;
-        if a[piv][col] == S::zero() {
-            return None;
-        }
-        a.swap(col, piv);
-        b.swap(col, piv);
-        for row in col + 1..n {
-            if a[row][col] == S::zero() {
-                continue;
-            }
-            let f = a[row][col].clone() / a[col][col].clone();
-            for k in col..n {
-                let v = f.clone() * a[col][k].clone();
-                a[row][k] = a[row][k].clone() - v;
-            }
-            let v = f * b[col].clone();
-            b[row] = b[row].clone() - v;
-        }
-    }
-    let mut x = vec![S::zero(); n];
-    for row in (0..n).rev() {
-        let mut acc = b[row].clone();
-        for k in row + 1..n {
-            acc = acc - a[row][k].clone() * x[k].clone();
-        }
-        x[row] = acc / a[row][row].clone();
-    }
-    Some(x)
-}
-
 /// Optimal Q-values by policy iteration (exact in rational mode); `None` past the size limit.
 pub fn optimal_q<S: Scalar>(mdp: &TabularMdp<S>, reward: &[S], tol: f64) -> Option<Vec<S>> {
     let (n, m) = (mdp.n_states, mdp.n_actions);
@@ -215,7 +176,7 @@ pub fn optimal_q<S: Scalar>(mdp: &TabularMdp<S>, reward: &[S], tol: f64) -> Opti
             }
             b[s] = reward[s * m + act[s]].clone();
         }
-        let v = solve(a_mat, b)?;
+        let v = crate::solve::linear_solve(a_mat, b)?;
         let mut q = vec![S::zero(); n * m];
         for s in 0..n {
             for a in 0..m {

@@ -5,6 +5,8 @@
 //! a given value function `f`. With the default `reward: "known"` the two operators share `r`, so
 //! `ζ_f(s,a) = γ |Σ_{s'} (P − P̂)(s'|s,a) V_f(s')|`, exactly Eq. 24 of the paper's Lemma 1 proof.
 
+pub mod ensemble;
+
 use crate::mdp::{Policy, Sample, TabularMdp, ZetaSource};
 use crate::num::Scalar;
 

@@ -1,0 +1,469 @@
+//! Offline value estimation on a tabular dataset: the LUC estimation of the paper's Eq. 5–8 and
+//! the one-step-pessimistic baseline it is compared with, sharing everything but the penalty.
+//!
+//! Both iterate, from `f_0 = 0`, with `π_k` read off `f_k` by a [`PolicyForm`] ("π ∝ f"):
+//!
+//! * at pairs `(s,a)` in D, a penalised empirical backup
+//!   `f_{k+1}(s,a) = r̂(s,a) + γ E_{s'~P̂} E_{a'~π_k} f_k(s',a') − β̂ · pen_k(s,a)`, where
+//!   - baseline (PBRL-style lower confidence bound): `pen(s,a) = ζ(s,a)`;
+//!   - LUC, Eq. 8 (the ensemble form, the default):
+//!     `pen(s,a) = E_{s'~P̂} E_{a'~π}[(1−β) ζ(s,a) + β γ ζ(s',a')] = (1−β) ζ(s,a) + β γ E_{s'} ζ(s',π)`;
+//!   - LUC, Eq. 5: `pen(s,a) = E_{s'~P̂} E_{a'~π}[ζ(s,π) + β (ζ(s',a') − ζ(s,a))]
+//!     = ζ(s,π) + β (E_{s'} ζ(s',π) − ζ(s,a))`.
+//!
+//!   Eq. 6 as printed only subtracts (`f ← f − β̂ E L`); the evident intent, implemented here, is
+//!   the penalised Bellman backup (`../shared/paper.md`, "The LUC value estimation");
+//! * at pairs not in D that the policy takes (`π_k(a|s) > 0`), PBRL's OOD penalty:
+//!   `f_{k+1}(s,a) = max(f_k(s,a) − β_ood ζ(s,a), floor)`, the floor being a lower bound of every
+//!   penalised return, `(min(0, min r̂) − β̂(1+β) max ζ)/(1−γ)` by default; other pairs keep
+//!   their value.
+//!
+//! The iteration stops when `‖f_{k+1} − f_k‖_∞ ≤ tolerance`, or after `max_iterations` (reported as
+//! not converged: the softmax policy operator is not a contraction in general), or when a value
+//! is not finite. ζ is a fixed table (from a fixture, the bootstrapped ensemble, or the elliptical
+//! bonus), computed before the iteration.
+
+use super::{Convergence, EmpiricalModel, PolicyForm, Status, policy_from};
+use crate::error::{Error, Result};
+use crate::mdp::{Policy, Sample, zeta_pi};
+use crate::num::Scalar;
+use serde::{Deserialize, Serialize};
+
+/// Which value estimation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// LUC: the penalty of Eq. 8 (or Eq. 5, see [`LucPenalty`]).
+    #[default]
+    Luc,
+    /// The one-step-pessimistic baseline: `f ← T̂f − β̂ ζ` on D.
+    Baseline,
+}
+
+/// Which of the paper's two forms of the LUC penalty.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum LucPenalty {
+    /// Eq. 8: `(1−β) ζ(s,a) + β γ ζ(s',a')`.
+    #[default]
+    Eq8,
+    /// Eq. 5: `E_{â~π(·|s)} ζ(s,â) + β (ζ(s',a') − ζ(s,a))`.
+    Eq5,
+}
+
+/// Every hyperparameter of the estimation, with its default.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EstimationConfig {
+    pub method: Method,
+    /// β̂, the weight of the penalty. Default 1.
+    pub beta_hat: f64,
+    /// β ∈ [0, 1] inside the LUC penalty (Eq. 5, Eq. 8). Default 0.5.
+    pub beta: f64,
+    pub penalty: LucPenalty,
+    /// β_ood, the OOD penalty at policy actions outside D. Default 1.
+    pub beta_ood: f64,
+    /// The floor of the OOD penalty; default (`null`) `(min(0, min r̂) − β̂(1+β) max ζ)/(1−γ)`, a
+    /// lower bound of every penalised return (PBRL's clip is `0`).
+    pub ood_floor: Option<f64>,
+    /// π ∝ f: softmax with temperature τ (default τ = 0.1), greedy, or proportional.
+    pub policy: PolicyForm,
+    /// Default 1e-10.
+    pub tolerance: f64,
+    /// Default 10 000.
+    pub max_iterations: usize,
+}
+
+impl Default for EstimationConfig {
+    fn default() -> Self {
+        EstimationConfig {
+            method: Method::Luc,
+            beta_hat: 1.0,
+            beta: 0.5,
+            penalty: LucPenalty::Eq8,
+            beta_ood: 1.0,
+            ood_floor: None,
+            policy: PolicyForm::default(),
+            tolerance: 1e-10,
+            max_iterations: 10_000,
+        }
+    }
+}
+
+impl EstimationConfig {
+    /// The same configuration for the baseline (everything else unchanged).
+    pub fn baseline(&self) -> Self {
+        EstimationConfig {
+            method: Method::Baseline,
+            ..self.clone()
+        }
+    }
+
+    fn validate(&self) -> Result<()> {
+        let finite_nonneg = |v: f64, name: &str| -> Result<()> {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(Error::Usage(format!("{name}: {v} must be finite and ≥ 0")))
+            }
+        };
+        finite_nonneg(self.beta_hat, "beta_hat")?;
+        finite_nonneg(self.beta_ood, "beta_ood")?;
+        finite_nonneg(self.tolerance, "tolerance")?;
+        if !(0.0..=1.0).contains(&self.beta) {
+            return Err(Error::Usage(format!(
+                "beta: {} is outside [0, 1]",
+                self.beta
+            )));
+        }
+        if let Some(f) = self.ood_floor
+            && !f.is_finite()
+        {
+            return Err(Error::Usage(format!("ood_floor: {f} must be finite")));
+        }
+        if self.max_iterations == 0 {
+            return Err(Error::Usage("max_iterations: must be at least 1".into()));
+        }
+        Ok(())
+    }
+}
+
+/// The estimate, its policy and how the iteration ended.
+#[derive(Clone, Debug, Serialize)]
+pub struct Estimate {
+    /// `f(s,a)`, pair-major.
+    pub f: Vec<f64>,
+    /// The policy read off `f` (`None` when it is undefined).
+    #[serde(skip)]
+    pub policy: Option<Policy<f64>>,
+    pub convergence: Convergence,
+}
+
+/// The default floor of the OOD penalty: a lower bound of every penalised return,
+/// `(min(0, min r̂) − β̂ (1+β) max ζ)/(1−γ)` (every `pen(s,a)` is at most `(1+β) max ζ`), so that an
+/// action outside D is never valued above the data's worst penalised value. (PBRL clips at 0,
+/// `ood_floor: 0`, which is optimistic once the penalty exceeds the reward.)
+fn default_floor(model: &EmpiricalModel, zeta: &[f64], gamma: f64, cfg: &EstimationConfig) -> f64 {
+    let rmin = (0..model.count.len())
+        .filter(|&k| model.count[k] > 0)
+        .map(|k| model.reward[k])
+        .fold(0.0, f64::min);
+    let zmax = zeta.iter().copied().fold(0.0, f64::max);
+    (rmin - cfg.beta_hat * (1.0 + cfg.beta) * zmax) / (1.0 - gamma)
+}
+
+/// The penalty `pen(s,a)` of the table in the module docs, from `ζ(s,a)`, `ζ(s,π)` and
+/// `E_{s'~P̂(·|s,a)} ζ(s',π)`; generic so that its identities can be checked in exact arithmetic.
+pub fn penalty<S: Scalar>(
+    method: Method,
+    form: LucPenalty,
+    beta: &S,
+    gamma: &S,
+    zeta_sa: &S,
+    zeta_pi_s: &S,
+    next_zeta_pi: &S,
+) -> S {
+    match (method, form) {
+        (Method::Baseline, _) => zeta_sa.clone(),
+        (Method::Luc, LucPenalty::Eq8) => {
+            (S::one() - beta.clone()) * zeta_sa.clone()
+                + beta.clone() * gamma.clone() * next_zeta_pi.clone()
+        }
+        (Method::Luc, LucPenalty::Eq5) => {
+            zeta_pi_s.clone() + beta.clone() * (next_zeta_pi.clone() - zeta_sa.clone())
+        }
+    }
+}
+
+fn uniform(n: usize, m: usize) -> Policy<f64> {
+    Policy {
+        n_actions: m,
+        probs: vec![1.0 / m as f64; n * m],
+    }
+}
+
+/// Runs the estimation of `cfg.method` on the dataset with the uncertainty `zeta` (pair-major).
+pub fn estimate(
+    n_states: usize,
+    n_actions: usize,
+    gamma: f64,
+    data: &[Sample<f64>],
+    zeta: &[f64],
+    cfg: &EstimationConfig,
+) -> Result<Estimate> {
+    iterate(n_states, n_actions, gamma, data, zeta, cfg, None)
+}
+
+/// The same iteration with the policy held fixed at `policy` (penalised policy evaluation): the
+/// fixed point of `f ← T̂^π f − β̂ pen^π` on D, with the OOD penalty at π's actions outside D.
+pub fn evaluate(
+    n_states: usize,
+    n_actions: usize,
+    gamma: f64,
+    data: &[Sample<f64>],
+    zeta: &[f64],
+    policy: &Policy<f64>,
+    cfg: &EstimationConfig,
+) -> Result<Estimate> {
+    if policy.n_actions != n_actions || policy.probs.len() != n_states * n_actions {
+        return Err(Error::Usage(format!(
+            "the policy is for {} pairs, expected {n_states} × {n_actions}",
+            policy.probs.len()
+        )));
+    }
+    iterate(n_states, n_actions, gamma, data, zeta, cfg, Some(policy))
+}
+
+fn iterate(
+    n_states: usize,
+    n_actions: usize,
+    gamma: f64,
+    data: &[Sample<f64>],
+    zeta: &[f64],
+    cfg: &EstimationConfig,
+    fixed: Option<&Policy<f64>>,
+) -> Result<Estimate> {
+    cfg.validate()?;
+    let (n, m) = (n_states, n_actions);
+    if zeta.len() != n * m {
+        return Err(Error::Usage(format!(
+            "ζ has {} entries, expected {n} × {m}",
+            zeta.len()
+        )));
+    }
+    if let Some(k) = zeta.iter().position(|z| !(z.is_finite() && *z >= 0.0)) {
+        return Err(Error::Usage(format!(
+            "ζ({}, {}) = {} must be finite and ≥ 0",
+            k / m,
+            k % m,
+            zeta[k]
+        )));
+    }
+    if !(0.0..1.0).contains(&gamma) {
+        return Err(Error::Usage(format!("γ = {gamma} is outside [0, 1)")));
+    }
+    let model = EmpiricalModel::new(n, m, data);
+    let floor = cfg
+        .ood_floor
+        .unwrap_or_else(|| default_floor(&model, zeta, gamma, cfg));
+    let mut f = vec![0.0; n * m];
+    let mut next = vec![0.0; n * m];
+    let mut v = vec![0.0; n];
+    let mut residual = f64::INFINITY;
+    let undefined = |f: Vec<f64>, it: usize, residual: f64, e: Error| Estimate {
+        f,
+        policy: None,
+        convergence: Convergence {
+            status: Status::Undefined,
+            iterations: it,
+            residual,
+            reason: Some(e.to_string()),
+        },
+    };
+    for it in 1..=cfg.max_iterations {
+        // π_0 is uniform for every form (f_0 = 0; "π ∝ f" is undefined at f = 0).
+        let pi = match if let Some(p) = fixed {
+            Ok(p.clone())
+        } else if it == 1 {
+            Ok(uniform(n, m))
+        } else {
+            policy_from(&f, n, m, cfg.policy)
+        } {
+            Ok(p) => p,
+            Err(e @ Error::Usage(_)) => return Err(e),
+            Err(e) => return Ok(undefined(f, it - 1, residual, e)),
+        };
+        let zpi = zeta_pi(&pi, zeta, n);
+        for s in 0..n {
+            v[s] = (0..m).map(|a| pi.prob(s, a) * f[s * m + a]).sum();
+        }
+        for s in 0..n {
+            for a in 0..m {
+                let k = s * m + a;
+                next[k] = if model.count[k] > 0 {
+                    let backup = model.reward[k] + gamma * model.expect(k, &v);
+                    let pen = penalty(
+                        cfg.method,
+                        cfg.penalty,
+                        &cfg.beta,
+                        &gamma,
+                        &zeta[k],
+                        &zpi[s],
+                        &model.expect(k, &zpi),
+                    );
+                    backup - cfg.beta_hat * pen
+                } else if *pi.prob(s, a) > 0.0 {
+                    (f[k] - cfg.beta_ood * zeta[k]).max(floor.min(f[k]))
+                } else {
+                    f[k]
+                };
+            }
+        }
+        residual = next
+            .iter()
+            .zip(&f)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        std::mem::swap(&mut f, &mut next);
+        if !residual.is_finite() {
+            return Ok(Estimate {
+                f,
+                policy: None,
+                convergence: Convergence {
+                    status: Status::Diverged,
+                    iterations: it,
+                    residual,
+                    reason: Some("a value became infinite or NaN".into()),
+                },
+            });
+        }
+        if residual <= cfg.tolerance {
+            let last = match fixed {
+                Some(p) => Ok(p.clone()),
+                None => policy_from(&f, n, m, cfg.policy),
+            };
+            return Ok(match last {
+                Ok(p) => Estimate {
+                    f,
+                    policy: Some(p),
+                    convergence: Convergence {
+                        status: Status::Converged,
+                        iterations: it,
+                        residual,
+                        reason: None,
+                    },
+                },
+                Err(e) => undefined(f, it, residual, e),
+            });
+        }
+    }
+    let policy = match fixed {
+        Some(p) => Some(p.clone()),
+        None => policy_from(&f, n, m, cfg.policy).ok(),
+    };
+    Ok(Estimate {
+        f,
+        policy,
+        convergence: Convergence {
+            status: Status::MaxIterations,
+            iterations: cfg.max_iterations,
+            residual,
+            reason: None,
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(s: usize, a: usize, r: f64, next: usize) -> Sample<f64> {
+        Sample { s, a, r, next }
+    }
+
+    /// One state, one action, reward 1, ζ = z: the fixed points are closed forms.
+    #[test]
+    fn fixed_points_of_a_single_pair() {
+        let data = vec![sample(0, 0, 1.0, 0)];
+        let (g, z) = (0.5, 0.2);
+        let greedy = EstimationConfig {
+            policy: PolicyForm::Greedy,
+            ..Default::default()
+        };
+        // Baseline: f = 1 + γ f − β̂ z  ⇒  f = (1 − z)/(1 − γ).
+        let b = estimate(1, 1, g, &data, &[z], &greedy.baseline()).unwrap();
+        assert_eq!(b.convergence.status, Status::Converged);
+        assert!((b.f[0] - (1.0 - z) / (1.0 - g)).abs() < 1e-9);
+        // LUC Eq. 8: pen = (1−β) z + β γ z.
+        let l = estimate(1, 1, g, &data, &[z], &greedy).unwrap();
+        let pen = 0.5 * z + 0.5 * g * z;
+        assert!((l.f[0] - (1.0 - pen) / (1.0 - g)).abs() < 1e-9);
+        // LUC Eq. 5: pen = z + β (z − z) = z.
+        let e5 = EstimationConfig {
+            penalty: LucPenalty::Eq5,
+            ..greedy.clone()
+        };
+        let l5 = estimate(1, 1, g, &data, &[z], &e5).unwrap();
+        assert!((l5.f[0] - (1.0 - z) / (1.0 - g)).abs() < 1e-9);
+    }
+
+    /// With β̂ = 0 the two methods are the same estimation.
+    #[test]
+    fn without_penalty_luc_is_the_baseline() {
+        let data = vec![
+            sample(0, 0, 1.0, 1),
+            sample(1, 1, 0.0, 0),
+            sample(1, 0, 0.5, 1),
+        ];
+        let zeta = [0.1, 0.7, 0.3, 0.2];
+        let cfg = EstimationConfig {
+            beta_hat: 0.0,
+            ..Default::default()
+        };
+        let a = estimate(2, 2, 0.9, &data, &zeta, &cfg).unwrap();
+        let b = estimate(2, 2, 0.9, &data, &zeta, &cfg.baseline()).unwrap();
+        assert_eq!(a.f, b.f);
+    }
+
+    /// An OOD pair the policy takes is pushed down to the floor; one it does not take is kept.
+    #[test]
+    fn ood_penalty_at_policy_actions() {
+        // State 0: action 0 in D (reward 1, self-loop); action 1 never seen.
+        let data = vec![sample(0, 0, 1.0, 0)];
+        let zeta = [0.0, 1.0];
+        let soft = EstimationConfig::default();
+        let e = estimate(1, 2, 0.5, &data, &zeta, &soft).unwrap();
+        assert_eq!(e.convergence.status, Status::Converged);
+        // Default floor: (0 − 1·1.5·1)/(1 − 1/2) = −3.
+        assert!((e.f[1] + 3.0).abs() < 1e-12, "{}", e.f[1]);
+        let floor = EstimationConfig {
+            ood_floor: Some(0.0),
+            ..soft
+        };
+        let e = estimate(1, 2, 0.5, &data, &zeta, &floor).unwrap();
+        assert_eq!(e.f[1], 0.0, "PBRL's clip at 0");
+        // Greedy: π_0 is uniform, so the OOD action is pushed down once (to −1), then the data
+        // action (value 2) is the argmax and the OOD action stays where it is.
+        let greedy = EstimationConfig {
+            policy: PolicyForm::Greedy,
+            ood_floor: Some(-3.0),
+            ..Default::default()
+        };
+        let e = estimate(1, 2, 0.5, &data, &zeta, &greedy).unwrap();
+        assert!((e.f[1] + 1.0).abs() < 1e-12, "{}", e.f[1]);
+    }
+
+    #[test]
+    fn budget_and_bad_input_are_reported() {
+        let data = vec![sample(0, 0, 1.0, 0)];
+        let cfg = EstimationConfig {
+            max_iterations: 3,
+            ..Default::default()
+        };
+        let e = estimate(1, 1, 0.99, &data, &[0.0], &cfg).unwrap();
+        assert_eq!(e.convergence.status, Status::MaxIterations);
+        assert_eq!(e.convergence.iterations, 3);
+        assert!(estimate(1, 1, 0.9, &data, &[-1.0], &EstimationConfig::default()).is_err());
+        assert!(estimate(1, 1, 0.9, &data, &[0.0, 0.0], &EstimationConfig::default()).is_err());
+        let bad = EstimationConfig {
+            beta: 2.0,
+            ..Default::default()
+        };
+        assert!(estimate(1, 1, 0.9, &data, &[0.0], &bad).is_err());
+    }
+
+    #[test]
+    fn proportional_policy_undefined_is_reported_not_a_panic() {
+        // Reward −1: f becomes negative, so π ∝ f is undefined.
+        let data = vec![sample(0, 0, -1.0, 0), sample(0, 1, -2.0, 0)];
+        let cfg = EstimationConfig {
+            policy: PolicyForm::Proportional,
+            ..Default::default()
+        };
+        let e = estimate(1, 2, 0.5, &data, &[0.0, 0.0], &cfg).unwrap();
+        // π_0 is uniform; after one sweep f = (−1, −2) and π ∝ f is undefined.
+        assert_eq!(e.convergence.status, Status::Undefined);
+        assert_eq!(e.convergence.iterations, 1);
+        assert!(e.convergence.reason.unwrap().contains("state 0"));
+    }
+}
