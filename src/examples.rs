@@ -37,6 +37,10 @@ pub const TEACH: &[(&str, &str)] = &[
         include_str!("../fixtures/teach/bellman-gap.json"),
     ),
     (
+        "figure1-offline",
+        include_str!("../fixtures/teach/figure1-offline.json"),
+    ),
+    (
         "linear-elliptical",
         include_str!("../fixtures/teach/linear-elliptical.json"),
     ),

@@ -65,6 +65,46 @@ enum Command {
     },
     /// List the built-in teaching examples.
     Fixtures,
+    /// Run a value estimation (LUC or the baseline) on a fixture's MDP, dataset and ζ, and write
+    /// the fixture with its policy replaced by the induced one (for `luc check`), or print that
+    /// fixture's certificate with `--certify`.
+    Solve {
+        /// A `luc-mdp/1` file or a built-in example.
+        fixture: String,
+        #[arg(long, value_enum, default_value = "luc")]
+        method: MethodArg,
+        /// A JSON file with the estimation's configuration (`EstimationConfig`; missing fields
+        /// take their defaults; `--print-config` shows them).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// β̂, the weight of the penalty.
+        #[arg(long)]
+        beta_hat: Option<f64>,
+        /// β of the LUC penalty (Eq. 5, Eq. 8), in [0, 1].
+        #[arg(long)]
+        beta: Option<f64>,
+        /// Which LUC penalty: eq8 (default) or eq5.
+        #[arg(long, value_enum)]
+        penalty: Option<PenaltyArg>,
+        /// How π is read off f.
+        #[arg(long, value_enum)]
+        policy: Option<PolicyArg>,
+        /// The softmax temperature τ.
+        #[arg(long)]
+        temperature: Option<f64>,
+        /// Print the configuration that would be used, as JSON, and exit.
+        #[arg(long)]
+        print_config: bool,
+        /// Print the certificate of the induced policy instead of the fixture.
+        #[arg(long)]
+        certify: bool,
+        /// Certificate format (with --certify).
+        #[arg(long, value_enum, default_value = "md")]
+        format: Format,
+        /// Write the output to this file (atomically).
+        #[arg(long, short)]
+        output: Option<PathBuf>,
+    },
     /// MuJoCo locomotion environments (needs a build with `--features sim`).
     Env {
         #[command(subcommand)]
@@ -80,6 +120,18 @@ enum Command {
         #[command(subcommand)]
         command: DeepCommand,
     },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum MethodArg {
+    Luc,
+    Baseline,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum PenaltyArg {
+    Eq8,
+    Eq5,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -180,6 +232,74 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
         Command::Env { command } => env_command(command),
         Command::Deep { command } => deep_command(command),
         Command::Experiment { command } => experiment_command(command),
+        Command::Solve {
+            fixture,
+            method,
+            config,
+            beta_hat,
+            beta,
+            penalty,
+            policy,
+            temperature,
+            print_config,
+            certify,
+            format,
+            output,
+        } => {
+            use luc::solve::luc::{EstimationConfig, LucPenalty, Method};
+            let mut cfg: EstimationConfig = read_config(config.as_deref())?;
+            cfg.method = match method {
+                MethodArg::Luc => Method::Luc,
+                MethodArg::Baseline => Method::Baseline,
+            };
+            if let Some(b) = beta_hat {
+                cfg.beta_hat = b;
+            }
+            if let Some(b) = beta {
+                cfg.beta = b;
+            }
+            if let Some(p) = penalty {
+                cfg.penalty = match p {
+                    PenaltyArg::Eq8 => LucPenalty::Eq8,
+                    PenaltyArg::Eq5 => LucPenalty::Eq5,
+                };
+            }
+            cfg.policy = policy_form(policy, temperature, cfg.policy)?;
+            if print_config {
+                println!("{}", serde_json::to_string_pretty(&cfg)?);
+                return Ok(0);
+            }
+            let inst = load(Some(&fixture))?;
+            let (est, induced) = match &inst {
+                AnyInstance::Exact(i) => luc::solve::luc::induced_instance(i, &cfg)?,
+                AnyInstance::Float(i) => luc::solve::luc::induced_instance(i, &cfg)?,
+            };
+            eprintln!(
+                "{}: {:?} after {} sweeps (residual {:.1e})",
+                inst.name(),
+                est.convergence.status,
+                est.convergence.iterations,
+                est.convergence.residual
+            );
+            let (text, code) = if certify {
+                let fmt = match format {
+                    Format::Md => OutputFormat::Markdown,
+                    Format::Json => OutputFormat::Json,
+                };
+                luc::certificate::certify_any(&induced, &Settings::default(), fmt)?
+            } else {
+                let v = match &induced {
+                    AnyInstance::Exact(i) => fixture::to_json(i),
+                    AnyInstance::Float(i) => fixture::to_json(i),
+                };
+                (format!("{}\n", serde_json::to_string_pretty(&v)?), 0)
+            };
+            match output {
+                Some(p) => write_atomic(&p, text.as_bytes())?,
+                None => print!("{text}"),
+            }
+            Ok(code as u8)
+        }
         Command::Fixtures => {
             for (name, desc) in luc::examples::list() {
                 println!("{name:20} {desc}");
@@ -285,6 +405,41 @@ fn env_command(_: EnvCommand) -> anyhow::Result<u8> {
     )
 }
 
+/// A JSON configuration file (missing fields take their defaults), or the defaults.
+fn read_config<T: serde::de::DeserializeOwned + Default>(path: Option<&Path>) -> anyhow::Result<T> {
+    let Some(p) = path else {
+        return Ok(T::default());
+    };
+    let text = std::fs::read_to_string(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+    let de = &mut serde_json::Deserializer::from_str(&text);
+    serde_path_to_error::deserialize(de)
+        .map_err(|e| anyhow::anyhow!("{}: {}: {}", p.display(), e.path(), e.inner()))
+}
+
+/// `--policy` and `--temperature` applied to a configured policy form.
+fn policy_form(
+    policy: Option<PolicyArg>,
+    temperature: Option<f64>,
+    current: luc::solve::PolicyForm,
+) -> anyhow::Result<luc::solve::PolicyForm> {
+    use luc::solve::PolicyForm;
+    let tau = match (temperature, current) {
+        (Some(t), _) => t,
+        (None, PolicyForm::Softmax { temperature }) => temperature,
+        (None, _) => 0.1,
+    };
+    Ok(match policy {
+        Some(PolicyArg::Softmax) => PolicyForm::Softmax { temperature: tau },
+        Some(PolicyArg::Greedy) => PolicyForm::Greedy,
+        Some(PolicyArg::Proportional) => PolicyForm::Proportional,
+        None => match (temperature, current) {
+            (Some(t), PolicyForm::Softmax { .. }) => PolicyForm::Softmax { temperature: t },
+            (Some(_), _) => anyhow::bail!("--temperature: only with --policy softmax"),
+            (None, c) => c,
+        },
+    })
+}
+
 fn experiment_command(c: ExperimentCommand) -> anyhow::Result<u8> {
     use luc::experiment::prop2::{self, Prop2Config};
     match c {
@@ -300,45 +455,14 @@ fn experiment_command(c: ExperimentCommand) -> anyhow::Result<u8> {
             format,
         } => {
             use luc::experiment::prop2::ThresholdRule;
-            use luc::solve::PolicyForm;
-            let mut cfg: Prop2Config = match &config {
-                None => Prop2Config::default(),
-                Some(p) => {
-                    let text = std::fs::read_to_string(p)
-                        .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
-                    let de = &mut serde_json::Deserializer::from_str(&text);
-                    serde_path_to_error::deserialize(de).map_err(|e| {
-                        anyhow::anyhow!("{}: {}: {}", p.display(), e.path(), e.inner())
-                    })?
-                }
-            };
+            let mut cfg: Prop2Config = read_config(config.as_deref())?;
             if let Some(n) = instances {
                 cfg.instances = n;
             }
             if let Some(s) = seed {
                 cfg.seed = s;
             }
-            let tau = match (temperature, cfg.estimation.policy) {
-                (Some(t), _) => t,
-                (None, PolicyForm::Softmax { temperature }) => temperature,
-                (None, _) => 0.1,
-            };
-            match policy {
-                Some(PolicyArg::Softmax) => {
-                    cfg.estimation.policy = PolicyForm::Softmax { temperature: tau }
-                }
-                Some(PolicyArg::Greedy) => cfg.estimation.policy = PolicyForm::Greedy,
-                Some(PolicyArg::Proportional) => cfg.estimation.policy = PolicyForm::Proportional,
-                None => {
-                    if let (Some(t), PolicyForm::Softmax { .. }) =
-                        (temperature, cfg.estimation.policy)
-                    {
-                        cfg.estimation.policy = PolicyForm::Softmax { temperature: t };
-                    } else if temperature.is_some() {
-                        anyhow::bail!("--temperature: only with --policy softmax");
-                    }
-                }
-            }
+            cfg.estimation.policy = policy_form(policy, temperature, cfg.estimation.policy)?;
             if let Some(t) = threshold {
                 cfg.threshold = match t.as_str() {
                     "behaviour-max" | "behavior-max" => ThresholdRule::BehaviourMax,

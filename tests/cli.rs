@@ -20,7 +20,7 @@ const CLAIMS: [&str; 10] = [
     "prop1.existence",
 ];
 
-const BUILT_IN: [&str; 11] = [
+const BUILT_IN: [&str; 12] = [
     "figure1-lyapunov",
     "figure1-myopic",
     "thm1-gap",
@@ -30,6 +30,7 @@ const BUILT_IN: [&str; 11] = [
     "vacuous-region",
     "prop3-escape",
     "bellman-gap",
+    "figure1-offline",
     "linear-elliptical",
     "prop2-stochastic",
 ];
@@ -573,4 +574,57 @@ fn experiment_prop2_end_to_end() {
     expect_code(&o, 2, "bad threshold");
     let o = luc(&["experiment", "prop2", "--instances", "0"]);
     expect_code(&o, 2, "zero instances");
+}
+
+/// `luc solve`: writes the fixture with the induced policy (which `luc check` then certifies), or
+/// certifies it directly; the configuration is validated.
+#[test]
+fn solve_writes_the_induced_policy() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("baseline.json");
+    let args = [
+        "solve",
+        "figure1-offline",
+        "--method",
+        "baseline",
+        "--beta-hat",
+        "0.85",
+        "--beta",
+        "1",
+        "--policy",
+        "greedy",
+    ];
+    let mut with_out: Vec<&str> = args.to_vec();
+    with_out.extend(["--output", out.to_str().unwrap()]);
+    let o = luc(&with_out);
+    expect_code(&o, 0, "luc solve --output");
+    assert!(stderr(&o).contains("Converged"), "{}", stderr(&o));
+    let fx: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(
+        fx["policy"][0],
+        serde_json::json!(["0", "1"]),
+        "the baseline takes `fast` at the start"
+    );
+    let c = luc(&["check", out.to_str().unwrap(), "--format", "json"]);
+    expect_code(&c, 1, "its certificate");
+    assert_eq!(json_of(&c)["claims"]["def2.reliable"]["holds"], false);
+    let mut certify: Vec<&str> = args.to_vec();
+    certify[3] = "luc";
+    certify.extend(["--certify", "--format", "json"]);
+    let o = luc(&certify);
+    expect_code(&o, 1, "luc solve --certify (reliable, not Lyapunov)");
+    assert_eq!(json_of(&o)["claims"]["def2.reliable"]["holds"], true);
+    let o = luc(&["solve", "figure1-offline", "--beta", "2"]);
+    expect_code(&o, 2, "β outside [0, 1]");
+    assert!(stderr(&o).contains("beta"), "{}", stderr(&o));
+    let o = luc(&[
+        "solve",
+        "figure1-offline",
+        "--temperature",
+        "0.5",
+        "--policy",
+        "greedy",
+    ]);
+    expect_code(&o, 0, "temperature is ignored with an explicit greedy");
 }

@@ -75,6 +75,7 @@ fn teaching_verdicts() {
             &["thm1.literal", "prop3.bound"],
         ),
         ("bellman-gap", Some(true), Some(true), &[]),
+        ("figure1-offline", Some(true), Some(false), &[]),
         ("linear-elliptical", Some(true), Some(true), &[]),
         ("prop2-stochastic", Some(true), Some(false), &[]),
     ];
@@ -124,5 +125,43 @@ fn thm1_gap_refutes_under_both_readings() {
         assert_eq!(lit.holds, Some(false), "{reading:?}");
         assert!(lit.counterexample, "{reading:?}");
         assert_eq!(r.certificate.model.dataset_states, reading.name());
+    }
+}
+
+/// Issue 4's Figure-1 story, from the algorithms: on `figure1-offline` with β̂ = 0.85, β = 1 and
+/// greedy policies, the baseline's policy takes the shortcut and leaves the reliable region; LUC's
+/// (Eq. 8) stays on the road. Both certificates are snapshotted (`theory/teach/figure1-offline.md`).
+#[test]
+fn figure1_offline_story() {
+    use luc::mdp::fixture::AnyInstance;
+    use luc::solve::PolicyForm;
+    use luc::solve::luc::{EstimationConfig, Method, induced_instance};
+    let text = luc::examples::get("figure1-offline").unwrap();
+    let AnyInstance::Exact(inst) =
+        fixture::parse(text, "figure1-offline", "figure1-offline").unwrap()
+    else {
+        panic!("figure1-offline should be exact")
+    };
+    for (method, name, reliable) in [
+        (Method::Baseline, "baseline", false),
+        (Method::Luc, "luc", true),
+    ] {
+        let cfg = EstimationConfig {
+            method,
+            beta_hat: 0.85,
+            beta: 1.0,
+            policy: PolicyForm::Greedy,
+            ..Default::default()
+        };
+        let (_, induced) = induced_instance(&inst, &cfg).unwrap();
+        let AnyInstance::Exact(i) = induced else {
+            panic!("a greedy policy keeps the fixture exact")
+        };
+        let r = luc::certificate::certify(&i, &Settings::default()).unwrap();
+        assert_eq!(r.certificate.summary.reliable, Some(reliable), "{name}");
+        let start_fast = i.policy.probs[1] == luc::num::Rational::from_integer(1.into());
+        assert_eq!(start_fast, !reliable, "{name}: the policy at the start");
+        let md = luc::certificate::render(&i, &r, luc::certificate::OutputFormat::Markdown);
+        insta::assert_snapshot!(format!("figure1-offline-{name}"), md);
     }
 }

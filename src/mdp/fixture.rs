@@ -328,6 +328,19 @@ pub enum AnyInstance {
 }
 
 impl AnyInstance {
+    /// Wraps an instance of either arithmetic.
+    pub fn from_instance<S: Scalar>(inst: Instance<S>) -> AnyInstance {
+        let b: Box<dyn std::any::Any> = Box::new(inst);
+        match b.downcast::<Instance<Rational>>() {
+            Ok(r) => AnyInstance::Exact(*r),
+            Err(b) => match b.downcast::<Instance<f64>>() {
+                Ok(f) => AnyInstance::Float(*f),
+                // `Scalar` has exactly these two implementations.
+                Err(_) => unreachable!("a Scalar other than Rational and f64"),
+            },
+        }
+    }
+
     pub fn name(&self) -> &str {
         match self {
             AnyInstance::Exact(i) => &i.name,

@@ -25,7 +25,8 @@
 
 use super::{Convergence, EmpiricalModel, PolicyForm, Status, policy_from};
 use crate::error::{Error, Result};
-use crate::mdp::{Policy, Sample, zeta_pi};
+use crate::mdp::fixture::AnyInstance;
+use crate::mdp::{Instance, Policy, Sample, zeta_pi};
 use crate::num::Scalar;
 use serde::{Deserialize, Serialize};
 
@@ -351,6 +352,78 @@ fn iterate(
             reason: None,
         },
     })
+}
+
+/// Runs the estimation on a fixture's MDP, dataset and ζ and returns the fixture with its policy
+/// replaced by the induced one (and a description saying so), ready for `luc check`. A greedy
+/// policy keeps the fixture's arithmetic (its probabilities are exactly `1/k` over the `k` tied
+/// maximisers, so an exact fixture stays exact); a softmax or proportional policy makes it an f64
+/// instance.
+pub fn induced_instance<S: Scalar>(
+    inst: &Instance<S>,
+    cfg: &EstimationConfig,
+) -> Result<(Estimate, AnyInstance)> {
+    let f64_inst = inst.to_f64();
+    let (n, m) = (inst.mdp.n_states, inst.mdp.n_actions);
+    let est = estimate(
+        n,
+        m,
+        f64_inst.mdp.gamma,
+        &f64_inst.dataset,
+        &f64_inst.zeta,
+        cfg,
+    )?;
+    let Some(pi) = &est.policy else {
+        return Err(Error::Unsupported(format!(
+            "{}: the estimation ended `{:?}` after {} sweeps{}: no policy to check",
+            inst.name,
+            est.convergence.status,
+            est.convergence.iterations,
+            est.convergence
+                .reason
+                .as_ref()
+                .map(|r| format!(" ({r})"))
+                .unwrap_or_default()
+        )));
+    };
+    let method = match cfg.method {
+        Method::Luc => "LUC",
+        Method::Baseline => "baseline",
+    };
+    let describe = |d: &str| {
+        format!(
+            "{d} [Policy induced by the {method} estimation ({:?} after {} sweeps, residual {:.1e}); \
+             β̂ = {}, β = {}, penalty {:?}, policy {:?}.]",
+            est.convergence.status,
+            est.convergence.iterations,
+            est.convergence.residual,
+            cfg.beta_hat,
+            cfg.beta,
+            cfg.penalty,
+            cfg.policy
+        )
+    };
+    let out = if cfg.policy == PolicyForm::Greedy {
+        let mut i = inst.clone();
+        for s in 0..n {
+            let k = (0..m).filter(|&a| pi.in_support(s, a)).count() as u64;
+            for a in 0..m {
+                i.policy.probs[s * m + a] = if pi.in_support(s, a) {
+                    S::one() / S::from_u64(k)
+                } else {
+                    S::zero()
+                };
+            }
+        }
+        i.description = describe(&i.description);
+        AnyInstance::from_instance(i)
+    } else {
+        let mut i = f64_inst;
+        i.policy = pi.clone();
+        i.description = describe(&i.description);
+        AnyInstance::Float(i)
+    };
+    Ok((est, out))
 }
 
 #[cfg(test)]
