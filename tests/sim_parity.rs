@@ -168,3 +168,103 @@ fn batched_stepping_equals_sequential_stepping() {
     }
     assert!(luc::sim::step_batch(&mut batch, &actions[..3]).is_err());
 }
+
+/// A policy that depends on the environment, the step count and the observation, so any mix-up of
+/// environments, steps or observations in the batch would show.
+fn batch_policy(i: usize, t: u64, obs: &[f64], a: &mut [f64]) {
+    for (j, x) in a.iter_mut().enumerate() {
+        *x = (0.7 * obs[j % obs.len()] + 0.3 * ((i + j) as f64 + 0.1 * t as f64).sin()).tanh();
+    }
+}
+
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+fn assert_same_steps(a: &[luc::sim::Step], b: &[luc::sim::Step], what: &str) {
+    assert_eq!(a.len(), b.len(), "{what}");
+    for (j, (x, y)) in a.iter().zip(b).enumerate() {
+        assert_eq!(bits(&x.obs), bits(&y.obs), "{what} step {j}: obs");
+        assert_eq!(x.reward.to_bits(), y.reward.to_bits(), "{what} step {j}");
+        assert_eq!(
+            (x.terminated, x.truncated),
+            (y.terminated, y.truncated),
+            "{what} step {j}"
+        );
+    }
+}
+
+#[test]
+fn vec_env_rollout_equals_sequential_stepping_bit_for_bit() {
+    use luc::sim::VecEnv;
+    for (kind, n, steps) in [(Kind::Hopper, 5, 300), (Kind::HalfCheetah, 3, 1100)] {
+        let mut venv = VecEnv::new(kind, n, 11).unwrap();
+        let batched = venv.rollout(steps, batch_policy).unwrap();
+        assert_eq!(batched.len(), n);
+        let mut episodes_ended = 0;
+        for (i, got) in batched.iter().enumerate() {
+            // The same environment stepped alone, with the documented reset seeds.
+            let mut env = Env::new(kind).unwrap();
+            let mut episode = 0;
+            let mut obs = env.reset(venv.episode_seed(i, episode));
+            let mut want = Vec::new();
+            for t in 0..steps as u64 {
+                let mut a = vec![0.0; env.act_dim()];
+                batch_policy(i, t, &obs, &mut a);
+                let st = env.step(&a).unwrap();
+                obs = st.obs.clone();
+                if st.terminated || st.truncated {
+                    episode += 1;
+                    episodes_ended += 1;
+                    obs = env.reset(venv.episode_seed(i, episode));
+                }
+                want.push(st);
+            }
+            assert_same_steps(got, &want, &format!("{} env {i}", kind.gym_id()));
+            assert_eq!(bits(venv.obs(i)), bits(&obs), "current observation");
+            assert_eq!(venv.steps_taken(i), steps as u64);
+            assert_eq!(venv.env(i).state(), env.state());
+        }
+        assert!(
+            episodes_ended >= n,
+            "{}: automatic resets are exercised",
+            kind.gym_id()
+        );
+    }
+}
+
+#[test]
+fn vec_env_rollout_is_independent_of_threads_and_of_call_splitting() {
+    use luc::sim::VecEnv;
+    let run = |threads: usize, calls: &[usize]| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut venv = VecEnv::new(Kind::Walker2d, 4, 3).unwrap();
+            let mut per_env: Vec<Vec<luc::sim::Step>> = vec![Vec::new(); 4];
+            for &k in calls {
+                for (i, s) in venv
+                    .rollout(k, batch_policy)
+                    .unwrap()
+                    .into_iter()
+                    .enumerate()
+                {
+                    per_env[i].extend(s);
+                }
+            }
+            per_env
+        })
+    };
+    let one = run(1, &[200]);
+    for (threads, calls) in [(2, &[200][..]), (3, &[50, 1, 149][..])] {
+        let other = run(threads, calls);
+        for i in 0..4 {
+            assert_same_steps(&one[i], &other[i], &format!("{threads} threads env {i}"));
+        }
+    }
+    // A bad action from the policy is an error, not a panic.
+    let mut venv = VecEnv::new(Kind::Hopper, 2, 0).unwrap();
+    assert!(venv.rollout(3, |_, _, _, a| a[0] = f64::NAN).is_err());
+}

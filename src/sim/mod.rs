@@ -6,6 +6,10 @@
 //! Model files come from the Gymnasium 1.4.0 wheel (`.native/assets/`, installed by
 //! `scripts/native.sh`). `tests/sim_parity.rs` replays Gymnasium's own trajectories
 //! (`fixtures/gymnasium/parity-v4.json`) through these environments.
+//!
+//! Speed: [`Env::step`] is `mj_step` × frame skip plus a thin layer (about 0.2 % of the time in a
+//! profile); [`VecEnv::rollout`] runs many environments over the rayon threads, many steps per
+//! fork/join (`benches/sim.rs`, BENCHMARKS.md).
 
 use crate::error::{Error, Result};
 use mujoco_rs::prelude::*;
@@ -42,7 +46,8 @@ impl Kind {
             Kind::Walker2d => "Walker2d-v4",
         }
     }
-    fn model_file(self) -> &'static str {
+    /// The model file's name in [`assets_dir`].
+    pub fn model_file(self) -> &'static str {
         match self {
             Kind::HalfCheetah => "half_cheetah.xml",
             Kind::Hopper => "hopper.xml",
@@ -198,6 +203,15 @@ impl Env {
     /// Seconds per environment step (`timestep × frame_skip`).
     pub fn dt(&self) -> f64 {
         self.model.ffi().opt.timestep * self.spec.frame_skip as f64
+    }
+    /// Physics steps (`mj_step`) per environment step.
+    pub fn frame_skip(&self) -> usize {
+        self.spec.frame_skip
+    }
+    /// The loaded model (shared by the environment's simulators), e.g. for a raw `mj_step`
+    /// baseline on the same model.
+    pub fn model(&self) -> &Arc<MjModel> {
+        &self.model
     }
 
     /// Resets to the initial state plus Gymnasium's reset noise, drawn from ChaCha8 seeded by `seed`
@@ -395,11 +409,13 @@ fn is_healthy(spec: &Spec, data: &MjData<Arc<MjModel>>) -> bool {
 }
 
 fn observe(spec: &Spec, data: &MjData<Arc<MjModel>>) -> Vec<f64> {
-    let mut o: Vec<f64> = data.qpos()[1..].to_vec();
+    let (q, v) = (&data.qpos()[1..], data.qvel());
+    let mut o = Vec::with_capacity(q.len() + v.len());
+    o.extend_from_slice(q);
     if spec.clip_qvel {
-        o.extend(data.qvel().iter().map(|v| v.clamp(-10.0, 10.0)));
+        o.extend(v.iter().map(|v| v.clamp(-10.0, 10.0)));
     } else {
-        o.extend_from_slice(data.qvel());
+        o.extend_from_slice(v);
     }
     o
 }
@@ -475,7 +491,10 @@ impl Perturbed {
     }
 }
 
-/// Steps many environments in parallel (rayon), one action each.
+/// Steps many environments in parallel (rayon), one action each. The environments are split into
+/// one contiguous chunk per rayon thread, so a call costs one fork/join whatever the number of
+/// environments; each call is still only one environment step per environment, so for rollouts
+/// [`VecEnv::rollout`], which runs many steps per fork/join, is much cheaper.
 pub fn step_batch(envs: &mut [Env], actions: &[Vec<f64>]) -> Result<Vec<Step>> {
     use rayon::prelude::*;
     if envs.len() != actions.len() {
@@ -485,10 +504,222 @@ pub fn step_batch(envs: &mut [Env], actions: &[Vec<f64>]) -> Result<Vec<Step>> {
             actions.len()
         )));
     }
-    envs.par_iter_mut()
-        .zip(actions.par_iter())
-        .map(|(e, a)| e.step(a))
-        .collect()
+    if envs.is_empty() {
+        return Ok(Vec::new());
+    }
+    let chunk = envs.len().div_ceil(rayon::current_num_threads()).max(1);
+    let parts: Vec<Vec<Result<Step>>> = envs
+        .par_chunks_mut(chunk)
+        .zip(actions.par_chunks(chunk))
+        .map(|(es, acts)| es.iter_mut().zip(acts).map(|(e, a)| e.step(a)).collect())
+        .collect();
+    parts.into_iter().flatten().collect()
+}
+
+/// One environment of a [`VecEnv`] with its current observation and counters.
+struct Slot {
+    env: Env,
+    obs: Vec<f64>,
+    /// The policy's output buffer.
+    action: Vec<f64>,
+    /// Episodes started since the last [`VecEnv::reset`] (the running one included).
+    episode: u64,
+    /// Environment steps since the last [`VecEnv::reset`], across episodes.
+    t: u64,
+}
+
+impl Slot {
+    /// `k` steps of environment `i` with automatic resets, appended to `out`.
+    fn run<P>(
+        &mut self,
+        i: usize,
+        k: usize,
+        seeds: (u64, u64),
+        policy: &P,
+        out: &mut Vec<Step>,
+    ) -> Result<()>
+    where
+        P: Fn(usize, u64, &[f64], &mut [f64]),
+    {
+        for _ in 0..k {
+            self.action.fill(0.0);
+            policy(i, self.t, &self.obs, &mut self.action);
+            let st = self.env.step(&self.action)?;
+            self.t += 1;
+            if st.terminated || st.truncated {
+                self.episode += 1;
+                self.obs = self
+                    .env
+                    .reset(episode_seed(seeds.0, seeds.1, i, self.episode));
+            } else {
+                self.obs.copy_from_slice(&st.obs);
+            }
+            out.push(st);
+        }
+        Ok(())
+    }
+}
+
+/// Steps per task of [`VecEnv::rollout`]: small enough that the threads finish together (the
+/// environments' costs differ by up to ±30 % from seed to seed), large enough that scheduling is
+/// free (a task is milliseconds of physics).
+const ROLLOUT_CHUNK: usize = 25;
+
+/// One environment's share of a [`VecEnv::rollout`] call: its slot, its results and its error.
+struct Job<'a> {
+    i: usize,
+    slot: &'a mut Slot,
+    out: &'a mut Vec<Step>,
+    err: &'a mut Option<Error>,
+    left: usize,
+}
+
+/// Runs a chunk of `job` and queues the rest at the back of this thread's FIFO queue, so each
+/// thread cycles through its environments and an idle thread steals whole environments.
+fn run_job<'a, P>(scope: &rayon::ScopeFifo<'a>, mut job: Job<'a>, policy: &'a P, seeds: (u64, u64))
+where
+    P: Fn(usize, u64, &[f64], &mut [f64]) + Sync,
+{
+    let k = job.left.min(ROLLOUT_CHUNK);
+    if let Err(e) = job.slot.run(job.i, k, seeds, policy, job.out) {
+        *job.err = Some(e);
+        return;
+    }
+    job.left -= k;
+    if job.left > 0 {
+        scope.spawn_fifo(move |s| run_job(s, job, policy, seeds));
+    }
+}
+
+/// Several environments stepped in parallel for many steps per call, with automatic resets.
+///
+/// [`VecEnv::rollout`] runs the environments on the rayon threads in chunks of a few dozen steps,
+/// one FIFO task per chunk: a call costs one fork/join however many steps it runs, each thread
+/// cycles through its environments and an idle thread takes over whole environments, so the
+/// threads finish together although environments differ in cost. Environments are independent,
+/// each one's steps run in order, and the policy sees only `(environment index, step count,
+/// observation)`, so the results are bit-identical to stepping the same environments one after
+/// the other, whatever the number of threads.
+///
+/// Reset seeds: episode `k` (from 0) of environment `i` of `n` after `reset(seed)` is reset with
+/// `seed + k·n + i` (wrapping), see [`VecEnv::episode_seed`].
+pub struct VecEnv {
+    slots: Vec<Slot>,
+    seed: u64,
+}
+
+impl VecEnv {
+    /// `n` environments of one kind, reset as by [`VecEnv::reset`]`(seed)`.
+    pub fn new(kind: Kind, n: usize, seed: u64) -> Result<VecEnv> {
+        let envs = (0..n).map(|_| Env::new(kind)).collect::<Result<Vec<_>>>()?;
+        Ok(VecEnv::from_envs(envs, seed))
+    }
+
+    /// Wraps existing environments (of any kinds), resetting them as by [`VecEnv::reset`]`(seed)`.
+    pub fn from_envs(envs: Vec<Env>, seed: u64) -> VecEnv {
+        let mut v = VecEnv {
+            slots: envs
+                .into_iter()
+                .map(|env| Slot {
+                    action: vec![0.0; env.act_dim()],
+                    env,
+                    obs: Vec::new(),
+                    episode: 0,
+                    t: 0,
+                })
+                .collect(),
+            seed,
+        };
+        v.reset(seed);
+        v
+    }
+
+    /// Resets every environment `i` with seed `seed + i` (its episode 0) and restarts the step and
+    /// episode counts.
+    pub fn reset(&mut self, seed: u64) {
+        self.seed = seed;
+        let n = self.slots.len() as u64;
+        for (i, s) in self.slots.iter_mut().enumerate() {
+            s.episode = 0;
+            s.t = 0;
+            s.obs = s.env.reset(episode_seed(seed, n, i, 0));
+        }
+    }
+
+    /// The seed episode `episode` of environment `env` is (or was) reset with.
+    pub fn episode_seed(&self, env: usize, episode: u64) -> u64 {
+        episode_seed(self.seed, self.slots.len() as u64, env, episode)
+    }
+
+    pub fn len(&self) -> usize {
+        self.slots.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.slots.is_empty()
+    }
+    /// Environment `i`.
+    pub fn env(&self, i: usize) -> &Env {
+        &self.slots[i].env
+    }
+    /// The current observation of environment `i` (after an automatic reset, the new episode's).
+    pub fn obs(&self, i: usize) -> &[f64] {
+        &self.slots[i].obs
+    }
+    /// Steps environment `i` has taken since the last [`VecEnv::reset`], across episodes.
+    pub fn steps_taken(&self, i: usize) -> u64 {
+        self.slots[i].t
+    }
+
+    /// Runs `steps` environment steps in every environment, in parallel, and returns each
+    /// environment's steps in order (`result[i][j]` is environment `i`'s `j`-th step of this call).
+    ///
+    /// Before each step, `policy(i, t, obs, action)` writes environment `i`'s action into `action`
+    /// (length `act_dim`, zeroed), where `t` is [`VecEnv::steps_taken`] and `obs` the current
+    /// observation. After a step that terminates or truncates, the environment is reset with the
+    /// next [`VecEnv::episode_seed`]: the returned [`Step`] holds the episode's final observation
+    /// and the policy next sees the new episode's first one. An action of the wrong length or not
+    /// finite is an error: the environment stops at that step, the others run all their steps,
+    /// and the error of the lowest-numbered failing environment is returned.
+    pub fn rollout<P>(&mut self, steps: usize, policy: P) -> Result<Vec<Vec<Step>>>
+    where
+        P: Fn(usize, u64, &[f64], &mut [f64]) + Sync,
+    {
+        let seeds = (self.seed, self.slots.len() as u64);
+        let mut outs: Vec<Vec<Step>> = (0..self.slots.len())
+            .map(|_| Vec::with_capacity(steps))
+            .collect();
+        let mut errs: Vec<Option<Error>> = (0..self.slots.len()).map(|_| None).collect();
+        if steps > 0 {
+            let policy = &policy;
+            let jobs: Vec<Job> = self
+                .slots
+                .iter_mut()
+                .zip(outs.iter_mut().zip(errs.iter_mut()))
+                .enumerate()
+                .map(|(i, (slot, (out, err)))| Job {
+                    i,
+                    slot,
+                    out,
+                    err,
+                    left: steps,
+                })
+                .collect();
+            rayon::scope_fifo(move |s| {
+                for job in jobs {
+                    s.spawn_fifo(move |s| run_job(s, job, policy, seeds));
+                }
+            });
+        }
+        match errs.into_iter().flatten().next() {
+            Some(e) => Err(e),
+            None => Ok(outs),
+        }
+    }
+}
+
+fn episode_seed(seed: u64, n: u64, env: usize, episode: u64) -> u64 {
+    seed.wrapping_add(episode.wrapping_mul(n))
+        .wrapping_add(env as u64)
 }
 
 /// Returns of `episodes` episodes under uniformly random actions (seeded), with a progress bar on
