@@ -1,7 +1,7 @@
 //! [feature `sim`] Environment stepping speed for HalfCheetah, Hopper and Walker2d, all in one
 //! process and all on the same work: raw `mj_step` × frame skip in Rust (the physical limit of one
 //! environment), luc's single environment, luc's batched rollouts ([`VecEnv::rollout`], many steps
-//! per fork/join) and the same batch on one thread. Gymnasium's Python environments and raw
+//! per fork/join), the same batch on one thread, and a hardware control. Gymnasium's Python environments and raw
 //! `mujoco.mj_step` in Python are timed beside it by `scripts/bench_gymnasium.py` (BENCHMARKS.md
 //! has the figures and the commands).
 //!
@@ -24,15 +24,19 @@
 //!   `(qpos, qvel)`: the same physics, contacts and resets. What raw leaves out is exactly luc's
 //!   environment layer (action checks and clipping, reward, health test, observation vector).
 //!
-//! **The interleaved pass** (printed first, and what BENCHMARKS.md reports): 20 rounds (after a
-//! warm-up round), each timing the four back to back in a rotating order, so the slow drifts of
-//! this shared VM (±20 % and more over minutes) hit all four alike; it prints median rates and the
+//! - `2x-single` (a hardware control): two plain threads, each running the whole `luc/single`
+//!   work on its own `Env` at the same time; `2x-single / single` is what the machine's two cores
+//!   give on this work at that moment, the ceiling of any batching.
+//!
+//! **The interleaved pass** (printed first, and what BENCHMARKS.md reports): 15 rounds (after a
+//! warm-up round), each timing the five back to back in a rotating order, so the slow drifts of
+//! this shared VM (±20 % and more over minutes) hit all five alike; it prints median rates and the
 //! median and quartiles of the per-round ratios. Then the criterion benches time each variant on its own, plus
 //! `luc/step_batch{threads}`: `threads` environments with one [`step_batch`] call (one fork/join)
 //! per step, to show what batching per step costs.
 //!
 //! Environment variables: `LUC_BENCH_PAIRED=0` skips the interleaved pass, `LUC_BENCH_PAIRED=only`
-//! runs nothing else; `LUC_BENCH_BATCH=n` sets `n`, `LUC_BENCH_ROUNDS` the rounds (20) and
+//! runs nothing else; `LUC_BENCH_BATCH=n` sets `n`, `LUC_BENCH_ROUNDS` the rounds (15) and
 //! `LUC_BENCH_KINDS=hopper,walker2d` the environments.
 
 use criterion::{Criterion, Throughput, criterion_group};
@@ -42,13 +46,13 @@ use std::sync::Arc;
 
 const STEPS: usize = 1000;
 
-/// Rounds of the interleaved pass: `$LUC_BENCH_ROUNDS`, else 20.
+/// Rounds of the interleaved pass: `$LUC_BENCH_ROUNDS`, else 15.
 fn rounds() -> usize {
     std::env::var("LUC_BENCH_ROUNDS")
         .ok()
         .and_then(|s| s.parse().ok())
         .filter(|&n| n > 0)
-        .unwrap_or(20)
+        .unwrap_or(15)
 }
 
 /// The environments to bench: `$LUC_BENCH_KINDS` (comma-separated names), else all three.
@@ -170,6 +174,8 @@ struct Setup {
     raw: MjData<Arc<MjModel>>,
     venv: VecEnv,
     one: rayon::ThreadPool,
+    /// One environment per thread of the hardware control.
+    pair: Vec<Env>,
 }
 
 impl Setup {
@@ -202,7 +208,9 @@ impl Setup {
             .num_threads(1)
             .build()
             .unwrap();
+        let pair = (0..2).map(|_| Env::new(kind).unwrap()).collect();
         Setup {
+            pair,
             n,
             acts,
             env,
@@ -230,6 +238,16 @@ impl Setup {
             .rollout(STEPS, |_, t, _, a| a.copy_from_slice(&acts[t as usize]))
             .unwrap();
     }
+    /// The hardware control: two plain threads, each running the whole `luc/single` work on its
+    /// own environment at the same time (no rayon, identical work, so nothing to balance).
+    fn two_singles(&mut self) {
+        let (acts, n) = (&self.acts, self.n);
+        std::thread::scope(|sc| {
+            for env in self.pair.iter_mut() {
+                sc.spawn(move || luc_single(env, acts, n));
+            }
+        });
+    }
     fn batch_one_thread(&mut self) {
         let one = &self.one;
         let (venv, acts) = (&mut self.venv, &self.acts);
@@ -245,22 +263,26 @@ impl Setup {
 fn paired(kind: Kind) {
     let mut s = Setup::new(kind);
     let work = (STEPS * s.n) as f64;
+    const V: usize = 5;
     let time = |s: &mut Setup, k: usize| {
         let t0 = std::time::Instant::now();
         match k {
             0 => s.raw(),
             1 => s.single(),
             2 => s.batch(),
-            _ => s.batch_one_thread(),
+            3 => s.batch_one_thread(),
+            _ => s.two_singles(),
         }
-        work / t0.elapsed().as_secs_f64()
+        let steps = if k == 4 { 2.0 * work } else { work };
+        steps / t0.elapsed().as_secs_f64()
     };
-    // rates[k][round]: env steps per second of raw, single, batch, batch on one thread.
-    let mut rates: [Vec<f64>; 4] = Default::default();
+    // rates[k][round]: env steps per second of raw, single, batch, batch on one thread, and two
+    // singles at once; the order rotates from round to round.
+    let mut rates: [Vec<f64>; V] = Default::default();
     for round in 0..=rounds() {
-        let mut r = [0.0; 4];
-        for j in 0..4 {
-            let k = (round + j) % 4;
+        let mut r = [0.0; V];
+        for j in 0..V {
+            let k = (round + j) % V;
             r[k] = time(&mut s, k);
         }
         if round > 0 {
@@ -288,15 +310,18 @@ fn paired(kind: Kind) {
     let n = s.n;
     println!(
         "{:<15} raw {:>6.0}  single {:>6.0}  batch{n} {:>6.0}  batch{n}-1thread {:>6.0}  \
-         single/raw {}  batch/single {}  batch/batch-1thread {}  ({} resets)",
+         2x-single {:>6.0}  single/raw {}  batch/single {}  batch/batch-1thread {}  \
+         2x-single/single {}  ({} resets)",
         kind.gym_id(),
         median(&rates[0]),
         median(&rates[1]),
         median(&rates[2]),
         median(&rates[3]),
+        median(&rates[4]),
         ratio(1, 0),
         ratio(2, 1),
         ratio(2, 3),
+        ratio(4, 1),
         s.resets(),
     );
 }
