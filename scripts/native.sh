@@ -2,7 +2,7 @@
 # Installs the pinned native dependencies of the `sim` and `deep` features into the git-ignored
 # folder .native/ (idempotent: a component whose stamp file matches its pins is skipped).
 #
-#   scripts/native.sh [mujoco] [assets] [torch]     (default: all three)
+#   scripts/native.sh [mujoco] [assets] [torch] [storm]     (default: all four)
 #
 # Pins (see README "Native dependencies"):
 #   MuJoCo 3.17.0  — mujoco-rs =7.0.0 is built for exactly this version; the shared library
@@ -11,6 +11,8 @@
 #                    with its [mujoco] extra it records the parity trajectories.
 #   torch 2.11.0   — tch =0.24.0 expects exactly this libtorch; .native/libtorch links the wheel's
 #                    torch/ folder (include/, lib/), which LIBTORCH in .cargo/config.toml names.
+#   stormpy 2.0.0  — Storm's Python bindings (a binary wheel, ~49 MB, Storm bundled): tests/storm.rs
+#                    model-checks `luc export --format prism` with it (scripts/storm_check.py).
 # Everything comes from PyPI through pip; nothing else is downloaded.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -20,9 +22,10 @@ PY="${PYTHON:-python3}"
 MUJOCO_VERSION=3.17.0
 GYMNASIUM_VERSION=1.4.0
 TORCH_VERSION=2.11.0
+STORMPY_VERSION=2.0.0
 
 want=("$@")
-[ ${#want[@]} -eq 0 ] && want=(mujoco assets torch)
+[ ${#want[@]} -eq 0 ] && want=(mujoco assets torch storm)
 
 stamp_ok() { [ -f "$ROOT/$1.stamp" ] && [ "$(cat "$ROOT/$1.stamp")" = "$2" ]; }
 stamp() { echo "$2" > "$ROOT/$1.stamp.tmp" && mv "$ROOT/$1.stamp.tmp" "$ROOT/$1.stamp"; }
@@ -72,8 +75,16 @@ for part in "${want[@]}"; do
         stamp torch "$TORCH_VERSION"
       fi
       ;;
+    storm)
+      if stamp_ok storm "$STORMPY_VERSION" && "$VENV/bin/python" -c "import stormpy" 2>/dev/null; then continue; fi
+      # --only-binary: never a source build of Storm (hours); the wheel bundles Storm itself.
+      "${PIP[@]}" install --only-binary=stormpy "stormpy==$STORMPY_VERSION"
+      "$VENV/bin/python" -c "import stormpy, sys; sys.exit(stormpy.__version__ != '$STORMPY_VERSION')" \
+        || { echo "error: stormpy $STORMPY_VERSION does not import from $VENV" >&2; exit 1; }
+      stamp storm "$STORMPY_VERSION"
+      ;;
     *)
-      echo "error: unknown component \`$part\` (expected mujoco, assets or torch)" >&2
+      echo "error: unknown component \`$part\` (expected mujoco, assets, torch or storm)" >&2
       exit 2
       ;;
   esac

@@ -15,6 +15,10 @@
 //! | Prop. 3 (Eq. 72–81) | [`theory::prop3`] |
 //! | Prop. 1 | [`theory::prop1`] |
 //! | the certificate (JSON, Markdown) | [`certificate`] |
+//! | the LUC estimation (Eq. 5–8), the baseline, value iteration | [`solve`], [`solve::luc`] |
+//! | the MDP's LPs, the price of reliability, exact re-checks | [`solve::lp`] |
+//! | Prop. 2, Thm. 2 (Eq. 12), the β sweep, decided/measured | [`experiment`] |
+//! | Def. 2 exported for PRISM / Storm | [`export`] |
 //! | MuJoCo locomotion environments (feature `sim`) | `sim` |
 //! | the deep agent on libtorch (feature `deep`) | `deep` |
 //!
@@ -29,6 +33,7 @@ pub mod deep;
 pub mod error;
 pub mod examples;
 pub mod experiment;
+pub mod export;
 pub mod io;
 pub mod mdp;
 pub mod num;

@@ -105,6 +105,68 @@ enum Command {
         #[arg(long, short)]
         output: Option<PathBuf>,
     },
+    /// The LPs of a fixture's MDP through clarabel: the optimal return (occupancy-measure LP)
+    /// and the best return of a policy that never leaves its reliable region (on W, the largest
+    /// invariant subset of G), their difference (the price of reliability), with primal and
+    /// dual solutions in a certificate for `luc verify`. Exit 0 solved, 2 bad input or a solver
+    /// failure (named).
+    Lp {
+        /// A `luc-mdp/1` file or a built-in example (needs `reward`; the reliable LP needs
+        /// `threshold`).
+        fixture: String,
+        /// ρ₀: uniform on the dataset states (default) or on all states (intersected with W).
+        #[arg(long, value_enum, default_value = "dataset")]
+        starts: StartsArg,
+        /// Skip the reliable LP.
+        #[arg(long)]
+        no_reliable: bool,
+        /// clarabel's iteration limit.
+        #[arg(long, default_value_t = 200)]
+        max_iter: u32,
+        /// md: a summary; json: the certificate.
+        #[arg(long, value_enum, default_value = "md")]
+        format: Format,
+        /// Write the certificate (JSON) to this file (atomically); the summary still prints.
+        #[arg(long, short)]
+        output: Option<PathBuf>,
+    },
+    /// Re-check an LP certificate of `luc lp` from the file alone, in exact arithmetic: the
+    /// structure (W, pairs, ρ₀), primal and dual feasibility, the duality gap, and a proved
+    /// interval for the optimum. Exit 0 accepted, 1 rejected, 2 unreadable.
+    Verify {
+        certificate: PathBuf,
+        /// Largest residual, gap and interval width accepted.
+        #[arg(long, default_value_t = 1e-7)]
+        tol: f64,
+        #[arg(long, value_enum, default_value = "md")]
+        format: Format,
+    },
+    /// Export the Markov chain induced by the fixture's policy for an independent model checker:
+    /// a PRISM `dtmc` with the label `reliable` on G and the dataset states in G as initial
+    /// states, so that Def. 2 is `P>=1 [ G "reliable" ]` in every initial state
+    /// (theory/export-prism.md).
+    Export {
+        /// A `luc-mdp/1` file or a built-in example.
+        fixture: String,
+        #[arg(long, value_enum, default_value = "prism")]
+        format: ExportFormat,
+        /// The threshold c (overrides the fixture's).
+        #[arg(long)]
+        threshold: Option<String>,
+        /// What "s ∈ D" means (overrides the fixture's).
+        #[arg(long, value_enum)]
+        dataset_states: Option<Reading>,
+        /// f64 states whose membership in G is within the tolerance: refuse (default), inside,
+        /// outside.
+        #[arg(long, default_value = "refuse")]
+        undecided: String,
+        /// Write the model to this file (atomically) instead of standard output.
+        #[arg(long, short)]
+        output: Option<PathBuf>,
+        /// Also write the property file (`filter(forall, P>=1 [ G "reliable" ], "init")`) here.
+        #[arg(long)]
+        properties: Option<PathBuf>,
+    },
     /// MuJoCo locomotion environments (needs a build with `--features sim`).
     Env {
         #[command(subcommand)]
@@ -141,6 +203,17 @@ enum PolicyArg {
     Proportional,
 }
 
+#[derive(Clone, Copy, ValueEnum)]
+enum ExportFormat {
+    Prism,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum StartsArg {
+    Dataset,
+    All,
+}
+
 #[derive(Subcommand)]
 enum ExperimentCommand {
     /// Proposition 2: does the LUC value estimation induce a Lyapunov policy? Runs LUC and the
@@ -174,6 +247,49 @@ enum ExperimentCommand {
         print_config: bool,
         /// Where failing instances are written (fixture + certificate each).
         #[arg(long, default_value = "target/luc-experiments/prop2")]
+        out: PathBuf,
+        #[arg(long, value_enum, default_value = "md")]
+        format: Format,
+    },
+    /// Theorem 2 (Eq. 12), measured: ‖f̂_k − f*‖_d against both terms of its right-hand side
+    /// (the O(·) constant set to 1) on random problems; prints the slack distribution
+    /// (theory/thm2.md). Exit 1 if some instance has RHS = 0 < LHS (a refutation whatever the
+    /// constant), 0 otherwise.
+    Thm2 {
+        #[arg(long)]
+        instances: Option<usize>,
+        #[arg(long)]
+        seed: Option<u64>,
+        /// A JSON file with the configuration (`Thm2Config`; missing fields default).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        #[arg(long)]
+        print_config: bool,
+        #[arg(long, value_enum, default_value = "md")]
+        format: Format,
+    },
+    /// The Figure-1 story over a grid of β̂ and β: where LUC's policy is reliable and the
+    /// baseline's is not. Prints the table and writes `sweep.md`, `sweep.json` and `sweep.svg`.
+    BetaSweep {
+        /// A fixture or built-in example (default `figure1-offline`).
+        fixture: Option<String>,
+        /// The β̂ grid as `from:to:steps` (overrides the config's; default 0:1.5:60).
+        #[arg(long)]
+        beta_hat: Option<String>,
+        /// The β values, comma-separated (overrides the config's; default 0.25,0.5,0.75,1).
+        #[arg(long)]
+        beta: Option<String>,
+        /// A JSON file with the sweep's configuration (`SweepConfig`).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// How π is read off f (default greedy).
+        #[arg(long, value_enum)]
+        policy: Option<PolicyArg>,
+        #[arg(long)]
+        temperature: Option<f64>,
+        #[arg(long)]
+        print_config: bool,
+        #[arg(long, default_value = "target/luc-experiments/beta-sweep")]
         out: PathBuf,
         #[arg(long, value_enum, default_value = "md")]
         format: Format,
@@ -232,6 +348,109 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
         Command::Env { command } => env_command(command),
         Command::Deep { command } => deep_command(command),
         Command::Experiment { command } => experiment_command(command),
+        Command::Lp {
+            fixture,
+            starts,
+            no_reliable,
+            max_iter,
+            format,
+            output,
+        } => {
+            use luc::solve::lp::{LpSettings, Starts, certify_lp};
+            let settings = LpSettings {
+                starts: match starts {
+                    StartsArg::Dataset => Starts::Dataset,
+                    StartsArg::All => Starts::All,
+                },
+                reliable: !no_reliable,
+                max_iter,
+                ..Default::default()
+            };
+            let cert = match load(Some(&fixture))? {
+                AnyInstance::Exact(i) => certify_lp(&i, &settings)?,
+                AnyInstance::Float(i) => certify_lp(&i, &settings)?,
+            };
+            let json = serde_json::to_string_pretty(&cert)? + "\n";
+            if let Some(p) = &output {
+                write_atomic(p, json.as_bytes())?;
+            }
+            match format {
+                Format::Json if output.is_none() => print!("{json}"),
+                _ => print!("{}", lp_summary(&cert)),
+            }
+            Ok(0)
+        }
+        Command::Export {
+            fixture,
+            format: ExportFormat::Prism,
+            threshold,
+            dataset_states,
+            undecided,
+            output,
+            properties,
+        } => {
+            use luc::export::{PrismOptions, Undecided, prism_any, properties_file};
+            let undecided = Undecided::parse(&undecided).ok_or_else(|| {
+                anyhow::anyhow!("--undecided: `{undecided}` is not refuse, inside or outside")
+            })?;
+            let mut inst = load(Some(&fixture))?;
+            if let Some(t) = &threshold {
+                match &mut inst {
+                    AnyInstance::Exact(i) => {
+                        i.threshold = Some(parse_cli_number(t, "--threshold")?)
+                    }
+                    AnyInstance::Float(i) => {
+                        i.threshold = Some(parse_cli_number(t, "--threshold")?)
+                    }
+                }
+            }
+            let opts = PrismOptions {
+                reading: dataset_states.map(|d| match d {
+                    Reading::First => DatasetStates::First,
+                    Reading::FirstAndNext => DatasetStates::FirstAndNext,
+                }),
+                undecided,
+                ..Default::default()
+            };
+            let model = prism_any(&inst, &opts)?;
+            for w in &model.warnings {
+                eprintln!("warning: {w}");
+            }
+            if let Some(s) = model.sentinel {
+                eprintln!(
+                    "note: D ∩ G is empty (Def. 2 holds vacuously); the model's only initial \
+                     state is the sentinel s={s}"
+                );
+            }
+            match &output {
+                Some(p) => write_atomic(p, model.text.as_bytes())?,
+                None => print!("{}", model.text),
+            }
+            if let Some(p) = &properties {
+                write_atomic(p, properties_file().as_bytes())?;
+            }
+            Ok(0)
+        }
+        Command::Verify {
+            certificate,
+            tol,
+            format,
+        } => {
+            use luc::solve::lp::{LpCertificate, verify};
+            let text = std::fs::read_to_string(&certificate)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", certificate.display()))?;
+            let de = &mut serde_json::Deserializer::from_str(&text);
+            let cert: LpCertificate = serde_path_to_error::deserialize(de).map_err(|e| {
+                anyhow::anyhow!("{}: {}: {}", certificate.display(), e.path(), e.inner())
+            })?;
+            let report = verify(&cert, tol)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", certificate.display()))?;
+            match format {
+                Format::Json => println!("{}", serde_json::to_string_pretty(&report)?),
+                Format::Md => print!("{}", verify_summary(&report)),
+            }
+            Ok(if report.accepted { 0 } else { 1 })
+        }
         Command::Solve {
             fixture,
             method,
@@ -512,6 +731,100 @@ fn experiment_command(c: ExperimentCommand) -> anyhow::Result<u8> {
                 .any(|r| r.method == "luc" && r.lyapunov[1] > 0);
             Ok(if refuted { 1 } else { 0 })
         }
+        ExperimentCommand::Thm2 {
+            instances,
+            seed,
+            config,
+            print_config,
+            format,
+        } => {
+            use luc::experiment::thm2::{self, Thm2Config};
+            let mut cfg: Thm2Config = read_config(config.as_deref())?;
+            if let Some(n) = instances {
+                cfg.instances = n;
+            }
+            if let Some(s) = seed {
+                cfg.seed = s;
+            }
+            if print_config {
+                println!("{}", serde_json::to_string_pretty(&cfg)?);
+                return Ok(0);
+            }
+            let t0 = std::time::Instant::now();
+            let report = thm2::run(&cfg)?;
+            match format {
+                Format::Md => {
+                    print!("{}", thm2::markdown(&report));
+                    println!("\n({:.1} s)", t0.elapsed().as_secs_f64());
+                }
+                Format::Json => println!("{}", serde_json::to_string_pretty(&report)?),
+            }
+            Ok(if thm2_refuted(&report)? { 1 } else { 0 })
+        }
+        ExperimentCommand::BetaSweep {
+            fixture,
+            beta_hat,
+            beta,
+            config,
+            policy,
+            temperature,
+            print_config,
+            out,
+            format,
+        } => {
+            use luc::experiment::beta_sweep::{self, SweepConfig};
+            let mut cfg: SweepConfig = read_config(config.as_deref())?;
+            if let Some(g) = beta_hat {
+                let parts: Vec<&str> = g.split(':').collect();
+                let bad = || anyhow::anyhow!("--beta-hat: `{g}` is not `from:to:steps`");
+                let [a, b, n] = parts.as_slice() else {
+                    return Err(bad());
+                };
+                cfg.beta_hat = (
+                    a.parse().map_err(|_| bad())?,
+                    b.parse().map_err(|_| bad())?,
+                    n.parse().map_err(|_| bad())?,
+                );
+            }
+            if let Some(b) = beta {
+                cfg.beta = b
+                    .split(',')
+                    .map(|x| {
+                        x.trim()
+                            .parse::<f64>()
+                            .map_err(|_| anyhow::anyhow!("--beta: `{x}` is not a number"))
+                    })
+                    .collect::<anyhow::Result<_>>()?;
+            }
+            cfg.estimation.policy = policy_form(policy, temperature, cfg.estimation.policy)?;
+            if print_config {
+                println!("{}", serde_json::to_string_pretty(&cfg)?);
+                return Ok(0);
+            }
+            let name = fixture.as_deref().unwrap_or("figure1-offline");
+            let report = match load(Some(name))? {
+                AnyInstance::Exact(i) => beta_sweep::run(&i, &cfg)?,
+                AnyInstance::Float(i) => beta_sweep::run(&i, &cfg)?,
+            };
+            let md = report.markdown();
+            let json = serde_json::to_string_pretty(&report)? + "\n";
+            let svg = report.svg()?;
+            std::fs::create_dir_all(&out).map_err(|e| anyhow::anyhow!("{}: {e}", out.display()))?;
+            write_atomic(&out.join("sweep.md"), md.as_bytes())?;
+            write_atomic(&out.join("sweep.json"), json.as_bytes())?;
+            write_atomic(&out.join("sweep.svg"), svg.as_bytes())?;
+            match format {
+                Format::Md => {
+                    print!("{md}");
+                    println!(
+                        "\nWritten: sweep.md, sweep.json, sweep.svg in {}",
+                        out.display()
+                    );
+                }
+                Format::Json => print!("{json}"),
+            }
+            Ok(0)
+        }
     }
 }
 
@@ -611,6 +924,94 @@ fn check<S: Scalar>(mut inst: Instance<S>, o: &Opts) -> anyhow::Result<u8> {
         }
     }
     Ok(report.certificate.summary.exit_code as u8)
+}
+
+/// Whether a Theorem 2 report holds an instance with RHS = 0 < LHS (a refutation whatever the
+/// O(·) constant).
+fn thm2_refuted(report: &luc::experiment::thm2::Thm2Report) -> anyhow::Result<bool> {
+    Ok(report.rows.iter().any(|r| r.rhs_zero_lhs_positive > 0))
+}
+
+fn lp_summary(c: &luc::solve::lp::LpCertificate) -> String {
+    let name = c.data.get("name").and_then(|v| v.as_str()).unwrap_or("?");
+    let mut s = format!(
+        "# LPs of {name} (ρ₀ uniform on {} start states)\n\n",
+        c.optimal.starts.len()
+    );
+    s.push_str("| LP | value | clarabel | iterations | variables |\n|---|---|---|---|---|\n");
+    let mut row = |label: &str, x: &luc::solve::lp::LpSolution| {
+        s.push_str(&format!(
+            "| {label} | {:.9} | {} | {} | {} |\n",
+            x.value,
+            x.status,
+            x.iterations,
+            x.x.len()
+        ));
+    };
+    row("optimal (all policies)", &c.optimal);
+    if let Some(r) = &c.reliable {
+        row("reliable (stays in its G)", r);
+    }
+    match (&c.reliable, &c.reliable_skipped) {
+        (Some(r), _) => {
+            let w = r.region.as_deref().unwrap_or(&[]);
+            s.push_str(&format!(
+                "\nW (largest invariant subset of G): {w:?}\nprice of reliability: {:.9}\n",
+                c.price_of_reliability.unwrap_or(f64::NAN)
+            ));
+            if let Some(p) = &c.reliable_policy {
+                s.push_str("\nReliable policy (state: action π(a|s)):\n");
+                for (st, row) in p {
+                    // Weights below 1e-9 (interior-point residue) are left out of the display.
+                    let parts: Vec<String> = row
+                        .iter()
+                        .filter(|(_, q)| *q >= 1e-9)
+                        .map(|(a, q)| format!("{a} {q:.6}"))
+                        .collect();
+                    s.push_str(&format!("- {st}: {}\n", parts.join(", ")));
+                }
+            }
+        }
+        (None, Some(why)) => s.push_str(&format!("\nReliable LP not solved: {why}\n")),
+        (None, None) => {}
+    }
+    s
+}
+
+fn verify_summary(r: &luc::solve::lp::VerifyReport) -> String {
+    let mut s = format!(
+        "# Verification of the LP certificate of {} (tolerance {:e}, exact arithmetic)\n\n",
+        r.name, r.tolerance
+    );
+    s.push_str(
+        "| LP | structure | flow residual | x ≥ 0 | ζ rows | μ ≥ 0 | dual residual δ | gap | lower | upper | accepted |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for c in &r.checks {
+        s.push_str(&format!(
+            "| {:?} | {} | {:.3e} | {:.3e} | {:.3e} | {:.3e} | {:.3e} | {:.3e} | {:.12} | {:.12} | {} |\n",
+            c.kind,
+            if c.structure { "ok" } else { "MISMATCH" },
+            c.primal_flow_residual,
+            c.primal_negativity,
+            c.primal_zeta_residual,
+            c.dual_negativity,
+            c.dual_residual,
+            c.duality_gap,
+            c.lower,
+            c.upper,
+            if c.accepted { "yes" } else { "**no**" }
+        ));
+        if let Some(e) = &c.structure_error {
+            s.push_str(&format!("\n{e}\n"));
+        }
+    }
+    s.push_str(&format!(
+        "\nprice of reliability consistent: {}\nverdict: {}\n",
+        r.price_consistent,
+        if r.accepted { "ACCEPTED" } else { "REJECTED" }
+    ));
+    s
 }
 
 fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {

@@ -192,6 +192,8 @@ pub trait Scalar:
     fn max_of(a: Self, b: Self) -> Self {
         if b > a { b } else { a }
     }
+    /// The exact value as a rational (a double is a dyadic rational); `None` for NaN or ±∞.
+    fn to_rational(&self) -> Option<Rational>;
 }
 
 impl Scalar for f64 {
@@ -205,6 +207,9 @@ impl Scalar for f64 {
     }
     fn as_f64(&self) -> f64 {
         *self
+    }
+    fn to_rational(&self) -> Option<Rational> {
+        Rational::from_float(*self)
     }
     fn to_json(&self) -> Value {
         serde_json::Number::from_f64(*self)
@@ -247,6 +252,9 @@ impl Scalar for Rational {
     }
     fn as_f64(&self) -> f64 {
         rational_to_f64(self)
+    }
+    fn to_rational(&self) -> Option<Rational> {
+        Some(self.clone())
     }
     fn to_json(&self) -> Value {
         Value::String(fmt_rational(self))

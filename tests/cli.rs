@@ -628,3 +628,146 @@ fn solve_writes_the_induced_policy() {
     ]);
     expect_code(&o, 0, "temperature is ignored with an explicit greedy");
 }
+
+#[test]
+fn lp_certificate_verifies_and_an_altered_dual_is_rejected() {
+    let dir = tempfile::tempdir().unwrap();
+    let cert = dir.path().join("lp.json");
+    let o = luc(&["lp", "figure1-offline", "-o", cert.to_str().unwrap()]);
+    expect_code(&o, 0, "luc lp");
+    let out = stdout(&o);
+    assert!(out.contains("price of reliability: 3.4"), "{out}");
+    assert!(
+        out.contains("W (largest invariant subset of G): [0, 1]"),
+        "{out}"
+    );
+    let v = luc(&["verify", cert.to_str().unwrap(), "--format", "json"]);
+    expect_code(&v, 0, "luc verify (unaltered)");
+    let rep = json_of(&v);
+    assert_eq!(rep["accepted"], true);
+    assert!(rep["checks"][0]["upper"].as_f64().unwrap() - 8.4 < 1e-7);
+    // One dual value of a start state altered.
+    let mut c: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&cert).unwrap()).unwrap();
+    let x = c["optimal"]["v"][0][1].as_f64().unwrap();
+    c["optimal"]["v"][0][1] = serde_json::json!(x + 0.01);
+    let bad = dir.path().join("bad.json");
+    std::fs::write(&bad, serde_json::to_string(&c).unwrap()).unwrap();
+    let v = luc(&["verify", bad.to_str().unwrap()]);
+    expect_code(&v, 1, "luc verify (altered dual)");
+    assert!(stdout(&v).contains("REJECTED"), "{}", stdout(&v));
+    // A reward altered in the data: the solution no longer fits.
+    let mut c: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&cert).unwrap()).unwrap();
+    c["data"]["reward"][0][1] = serde_json::json!("7");
+    std::fs::write(&bad, serde_json::to_string(&c).unwrap()).unwrap();
+    expect_code(
+        &luc(&["verify", bad.to_str().unwrap()]),
+        1,
+        "altered reward",
+    );
+    // Malformed certificates name the field and exit 2.
+    c["data"]["gamma"] = serde_json::json!("3/2");
+    std::fs::write(&bad, serde_json::to_string(&c).unwrap()).unwrap();
+    let v = luc(&["verify", bad.to_str().unwrap()]);
+    expect_code(&v, 2, "γ ≥ 1");
+    assert!(stderr(&v).contains("data.gamma"), "{}", stderr(&v));
+    std::fs::write(&bad, "{\"format\": 1}").unwrap();
+    let v = luc(&["verify", bad.to_str().unwrap()]);
+    expect_code(&v, 2, "not a certificate");
+    assert!(stderr(&v).contains("bad.json"), "{}", stderr(&v));
+    let v = luc(&["lp", "figure1-offline", "--max-iter", "1"]);
+    expect_code(&v, 2, "solver stopped by its limit");
+    assert!(stderr(&v).contains("MaxIterations"), "{}", stderr(&v));
+    assert!(stdout(&v).is_empty());
+}
+
+#[test]
+fn beta_sweep_writes_table_json_and_svg() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = luc(&[
+        "experiment",
+        "beta-sweep",
+        "--beta-hat",
+        "0.8:0.9:2",
+        "--beta",
+        "1",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    expect_code(&o, 0, "beta-sweep");
+    let out = stdout(&o);
+    assert!(out.contains("| 1 | [0.8000, 0.9000] |"), "{out}");
+    let svg = std::fs::read_to_string(dir.path().join("sweep.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("<rect"), "{svg}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("sweep.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["points"].as_array().unwrap().len(), 3);
+    for (args, needle) in [
+        (
+            &["experiment", "beta-sweep", "--beta-hat", "1:0:3"][..],
+            "beta_hat",
+        ),
+        (
+            &["experiment", "beta-sweep", "--beta-hat", "x"],
+            "--beta-hat",
+        ),
+        (&["experiment", "beta-sweep", "--beta", "2"], "beta"),
+    ] {
+        let o = luc(args);
+        expect_code(&o, 2, &format!("{args:?}"));
+        assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+    }
+}
+
+#[test]
+fn export_prism_and_experiment_thm2() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = dir.path().join("myopic.pm");
+    let props = dir.path().join("def2.props");
+    let o = luc(&[
+        "export",
+        "figure1-myopic",
+        "--output",
+        model.to_str().unwrap(),
+        "--properties",
+        props.to_str().unwrap(),
+    ]);
+    expect_code(&o, 0, "luc export");
+    let text = std::fs::read_to_string(&model).unwrap();
+    assert!(
+        text.contains("dtmc") && text.contains("init s=0 | s=1 endinit"),
+        "{text}"
+    );
+    assert!(
+        text.contains("label \"reliable\" = (s>=0 & s<=2);"),
+        "{text}"
+    );
+    let p = std::fs::read_to_string(&props).unwrap();
+    assert!(p.contains("P>=1 [ G \"reliable\" ]"), "{p}");
+    let o = luc(&["export", "figure1-myopic", "--undecided", "maybe"]);
+    expect_code(&o, 2, "bad --undecided");
+    assert!(stderr(&o).contains("--undecided"), "{}", stderr(&o));
+    let o = luc(&["export", "figure1-myopic", "--threshold", "x"]);
+    expect_code(&o, 2, "bad --threshold");
+    let o = luc(&[
+        "experiment",
+        "thm2",
+        "--instances",
+        "20",
+        "--format",
+        "json",
+    ]);
+    assert!(matches!(o.status.code(), Some(0 | 1)), "{}", stderr(&o));
+    let rep = json_of(&o);
+    let refuted = rep["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|r| r["rhs_zero_lhs_positive"].as_u64().unwrap() > 0);
+    assert_eq!(o.status.code(), Some(if refuted { 1 } else { 0 }));
+    let o = luc(&["experiment", "thm2", "--print-config"]);
+    expect_code(&o, 0, "thm2 --print-config");
+    assert!(stdout(&o).contains("\"instances\": 1000"), "{}", stdout(&o));
+}

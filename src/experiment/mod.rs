@@ -2,7 +2,9 @@
 //!
 //! * [`prop2`]: does the LUC value estimation induce a Lyapunov policy (Proposition 2)?
 
+pub mod beta_sweep;
 pub mod prop2;
+pub mod thm2;
 
 use crate::mdp::{Policy, Sample, TabularMdp};
 use rand::{Rng, SeedableRng};

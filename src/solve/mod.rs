@@ -5,6 +5,7 @@
 //! Conventions (`theory/conventions.md`): operators without the (1−γ) normalisation;
 //! `Q^π = r + γ P V^π`, `V^π(s) = Σ_a π(a|s) Q^π(s,a)`.
 
+pub mod lp;
 pub mod luc;
 
 use crate::error::{Error, Result};

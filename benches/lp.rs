@@ -1,0 +1,97 @@
+//! The LPs of `src/solve/lp.rs` (`luc lp`, `luc verify`) against their peer, value iteration, on
+//! random MDPs: `n` states × 4 actions, each pair going to 2 uniformly random successors with
+//! probability 1/2 each (1 when they coincide), rewards and ζ on a grid of quarters in [0, 1],
+//! c = 3/4, γ = 9/10, every third state a dataset state (seeded, the same instance every run).
+//!
+//! Groups (`cargo bench --bench lp -- GROUP`):
+//! - `solve`: the optimal LP alone (`certify_lp` with `reliable: false`, ρ₀ on all states).
+//! - `peer/value_iteration`: `Q*` by value iteration to `‖Q_k − Q_{k−1}‖_∞ ≤ 1e-10`, the same
+//!   optimum the LP finds (the property suite checks they agree to 1e-7).
+//! - `certify`: both LPs (optimal and reliable), as `luc lp` runs them.
+//! - `verify`: the exact re-check of that certificate (`luc verify`).
+
+use criterion::{BenchmarkId, Criterion};
+use luc::mdp::{DatasetStates, Instance, Policy, Sample, TabularMdp, ZetaSource};
+use luc::solve::lp::{LpSettings, Starts, certify_lp, verify};
+use luc::solve::value_iteration;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::hint::black_box;
+use std::time::Duration;
+
+const M: usize = 4;
+const SIZES: [usize; 3] = [100, 300, 1000];
+
+fn instance(n: usize) -> Instance<f64> {
+    let mut rng = ChaCha8Rng::seed_from_u64(n as u64);
+    let q = |rng: &mut ChaCha8Rng| rng.random_range(0..=4) as f64 / 4.0;
+    let reward: Vec<f64> = (0..n * M).map(|_| q(&mut rng)).collect();
+    let zeta: Vec<f64> = (0..n * M).map(|_| q(&mut rng)).collect();
+    let rows: Vec<Vec<(u32, f64)>> = (0..n * M)
+        .map(|_| {
+            let (a, b) = (rng.random_range(0..n) as u32, rng.random_range(0..n) as u32);
+            if a == b {
+                vec![(a, 1.0)]
+            } else {
+                vec![(a.min(b), 0.5), (a.max(b), 0.5)]
+            }
+        })
+        .collect();
+    let names = |p: &str, k: usize| (0..k).map(|i| format!("{p}{i}")).collect::<Vec<_>>();
+    let mdp = TabularMdp::stochastic(names("s", n), names("a", M), 0.9, rows, Some(reward));
+    let dataset = (0..n)
+        .step_by(3)
+        .map(|s| Sample {
+            s,
+            a: 0,
+            r: mdp.reward.as_ref().unwrap()[s * M],
+            next: mdp.transitions(s, 0)[0].0,
+        })
+        .collect();
+    Instance {
+        name: format!("random-{n}"),
+        description: String::new(),
+        policy: Policy::deterministic(M, &vec![0; n]),
+        mdp,
+        dataset,
+        zeta,
+        zeta_source: ZetaSource::Explicit,
+        threshold: Some(0.75),
+        horizon: None,
+        dataset_states: DatasetStates::First,
+        linear: None,
+    }
+}
+
+fn bench(c: &mut Criterion) {
+    for n in SIZES {
+        let inst = instance(n);
+        let plain = LpSettings {
+            starts: Starts::All,
+            reliable: false,
+            ..Default::default()
+        };
+        let both = LpSettings::default();
+        let mut g = c.benchmark_group("lp");
+        g.sample_size(10).measurement_time(Duration::from_secs(5));
+        g.bench_with_input(BenchmarkId::new("solve", n), &n, |b, _| {
+            b.iter(|| black_box(certify_lp(&inst, &plain).unwrap()))
+        });
+        let r = inst.mdp.reward.clone().unwrap();
+        g.bench_with_input(BenchmarkId::new("peer/value_iteration", n), &n, |b, _| {
+            b.iter(|| black_box(value_iteration(&inst.mdp, &r, 1e-10, 1_000_000)))
+        });
+        g.bench_with_input(BenchmarkId::new("certify", n), &n, |b, _| {
+            b.iter(|| black_box(certify_lp(&inst, &both).unwrap()))
+        });
+        let cert = certify_lp(&inst, &both).unwrap();
+        assert!(verify(&cert, 1e-7).unwrap().accepted, "n = {n}");
+        g.bench_with_input(BenchmarkId::new("verify", n), &n, |b, _| {
+            b.iter(|| black_box(verify(&cert, 1e-7).unwrap()))
+        });
+        g.finish();
+    }
+}
+
+criterion::criterion_group!(benches, bench);
+criterion::criterion_main!(benches);

@@ -1,0 +1,14 @@
+//! Exports for independent model checkers.
+//!
+//! * [`prism`]: the Markov chain induced by π as a PRISM-language `dtmc`, with the label
+//!   `"reliable"` on the region `G_f(π)` of Definition 1 (Eq. 2) and the dataset states inside it
+//!   as initial states, so that Definition 2 (reliable policy) can be cross-checked with Storm or
+//!   PRISM as `P>=1 [ G "reliable" ]` in every initial state. The encoding is specified in
+//!   `theory/export-prism.md`; `tests/storm.rs` runs it through Storm.
+
+pub mod prism;
+
+pub use prism::{
+    PROPERTY, PROPERTY_FILTERED, PrismModel, PrismOptions, Reference, Undecided, prism, prism_any,
+    properties_file, reference, reference_any,
+};
