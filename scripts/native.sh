@@ -2,7 +2,7 @@
 # Installs the pinned native dependencies of the `sim` and `deep` features into the git-ignored
 # folder .native/ (idempotent: a component whose stamp file matches its pins is skipped).
 #
-#   scripts/native.sh [mujoco] [assets] [torch] [storm]     (default: all four)
+#   scripts/native.sh [mujoco] [assets] [torch] [storm] [h5py]     (default: all five)
 #
 # Pins (see README "Native dependencies"):
 #   MuJoCo 3.17.0  — mujoco-rs =7.0.0 is built for exactly this version; the shared library
@@ -13,6 +13,9 @@
 #                    torch/ folder (include/, lib/), which LIBTORCH in .cargo/config.toml names.
 #   stormpy 2.0.0  — Storm's Python bindings (a binary wheel, ~49 MB, Storm bundled): tests/storm.rs
 #                    model-checks `luc export --format prism` with it (scripts/storm_check.py).
+#   h5py 3.16.0    — the reference HDF5 implementation (libhdf5 inside the wheel) for the interop
+#                    tests of luc's D4RL reader and writer (tests/h5py_interop.rs); luc itself
+#                    reads and writes HDF5 in pure Rust (hdf5-pure) and needs no libhdf5.
 # Everything comes from PyPI through pip; nothing else is downloaded.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -23,9 +26,10 @@ MUJOCO_VERSION=3.17.0
 GYMNASIUM_VERSION=1.4.0
 TORCH_VERSION=2.11.0
 STORMPY_VERSION=2.0.0
+H5PY_VERSION=3.16.0
 
 want=("$@")
-[ ${#want[@]} -eq 0 ] && want=(mujoco assets torch storm)
+[ ${#want[@]} -eq 0 ] && want=(mujoco assets torch storm h5py)
 
 stamp_ok() { [ -f "$ROOT/$1.stamp" ] && [ "$(cat "$ROOT/$1.stamp")" = "$2" ]; }
 stamp() { echo "$2" > "$ROOT/$1.stamp.tmp" && mv "$ROOT/$1.stamp.tmp" "$ROOT/$1.stamp"; }
@@ -83,8 +87,15 @@ for part in "${want[@]}"; do
         || { echo "error: stormpy $STORMPY_VERSION does not import from $VENV" >&2; exit 1; }
       stamp storm "$STORMPY_VERSION"
       ;;
+    h5py)
+      if stamp_ok h5py "$H5PY_VERSION" && "$VENV/bin/python" -c "import h5py" 2>/dev/null; then continue; fi
+      "${PIP[@]}" install --only-binary=h5py "h5py==$H5PY_VERSION"
+      "$VENV/bin/python" -c "import h5py, sys; sys.exit(h5py.__version__ != '$H5PY_VERSION')" \
+        || { echo "error: h5py $H5PY_VERSION does not import from $VENV" >&2; exit 1; }
+      stamp h5py "$H5PY_VERSION"
+      ;;
     *)
-      echo "error: unknown component \`$part\` (expected mujoco, assets, torch or storm)" >&2
+      echo "error: unknown component \`$part\` (expected mujoco, assets, torch, storm or h5py)" >&2
       exit 2
       ;;
   esac

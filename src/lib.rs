@@ -19,6 +19,7 @@
 //! | the MDP's LPs, the price of reliability, exact re-checks | [`solve::lp`] |
 //! | Prop. 2, Thm. 2 (Eq. 12), the β sweep, decided/measured | [`experiment`] |
 //! | Def. 2 exported for PRISM / Storm | [`export`] |
+//! | D4RL-layout offline datasets (HDF5) | [`data`] |
 //! | MuJoCo locomotion environments (feature `sim`) | `sim` |
 //! | the deep agent on libtorch (feature `deep`) | `deep` |
 //!
@@ -28,6 +29,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod certificate;
+pub mod data;
 #[cfg(feature = "deep")]
 pub mod deep;
 pub mod error;

@@ -167,6 +167,11 @@ enum Command {
         #[arg(long)]
         properties: Option<PathBuf>,
     },
+    /// Offline datasets in the D4RL HDF5 layout.
+    Dataset {
+        #[command(subcommand)]
+        command: DatasetCommand,
+    },
     /// MuJoCo locomotion environments (needs a build with `--features sim`).
     Env {
         #[command(subcommand)]
@@ -201,6 +206,57 @@ enum PolicyArg {
     Softmax,
     Greedy,
     Proportional,
+}
+
+#[derive(Subcommand)]
+enum DatasetCommand {
+    /// Read and validate a D4RL-layout HDF5 file (`observations`, `actions`, `rewards`,
+    /// `terminals`, `timeouts`, optional `next_observations`, `infos/qpos`, `infos/qvel`) and print
+    /// its size, episodes, returns (and D4RL normalised scores with `--env`) and the number of
+    /// transitions `qlearning_dataset` keeps. Exit 0 valid, 2 invalid (naming the key and row).
+    Info {
+        file: PathBuf,
+        /// halfcheetah, hopper or walker2d: check the widths and report normalised scores.
+        #[arg(long)]
+        env: Option<String>,
+        /// Successors: `shift` (D4RL's qlearning_dataset: observations[i+1], timeouts dropped) or
+        /// `file` (the file's next_observations).
+        #[arg(long, value_enum, default_value = "shift")]
+        next_obs: NextObsArg,
+        #[arg(long, value_enum, default_value = "md")]
+        format: Format,
+    },
+    /// Collect a D4RL-style dataset from our environment (needs `--features sim`): rows of
+    /// (observation, action, reward, terminal, timeout, next observation, qpos, qvel) as D4RL's
+    /// generator writes them, written atomically as HDF5. Only `--kind random` exists so far.
+    Collect {
+        #[arg(long)]
+        env: String,
+        #[arg(long, value_enum)]
+        kind: DatasetKindArg,
+        /// Number of rows.
+        #[arg(long, default_value_t = 1_000_000)]
+        size: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, short)]
+        output: PathBuf,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum DatasetKindArg {
+    Random,
+    Medium,
+    MediumReplay,
+    Expert,
+    MediumExpert,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum NextObsArg {
+    Shift,
+    File,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -348,6 +404,101 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
         Command::Env { command } => env_command(command),
         Command::Deep { command } => deep_command(command),
         Command::Experiment { command } => experiment_command(command),
+        Command::Dataset {
+            command: c @ DatasetCommand::Collect { .. },
+        } => dataset_collect(c),
+        Command::Dataset {
+            command:
+                DatasetCommand::Info {
+                    file,
+                    env,
+                    next_obs,
+                    format,
+                },
+        } => {
+            use luc::data::{self, NextObs};
+            let name = file.display().to_string();
+            let dims = match env.as_deref() {
+                None => None,
+                Some(e) => Some(data::dims(e).ok_or_else(|| {
+                    anyhow::anyhow!(
+                        "--env: unknown environment `{e}` (halfcheetah, hopper, walker2d)"
+                    )
+                })?),
+            };
+            let d = data::h5::read_d4rl(&file)?;
+            d.validate(&name, dims)?;
+            let next = match next_obs {
+                NextObsArg::Shift => NextObs::Shift,
+                NextObsArg::File => NextObs::File,
+            };
+            let t = data::qlearning_dataset(&d, next, &name)?;
+            let rets = d.episode_returns();
+            let mean = rets.iter().sum::<f64>() / rets.len().max(1) as f64;
+            let lo = rets.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = rets.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let score = |r: f64| env.as_deref().and_then(|e| data::normalized_score(e, r));
+            let info = serde_json::json!({
+                "file": name,
+                "rows": d.len(),
+                "obs_dim": d.obs_dim,
+                "act_dim": d.act_dim,
+                "terminals": d.terminals.iter().filter(|&&x| x).count(),
+                "timeouts": d.timeouts.iter().filter(|&&x| x).count(),
+                "episodes": rets.len(),
+                "return": {"mean": mean, "min": lo, "max": hi},
+                "normalized_score": score(mean).map(|m| serde_json::json!({
+                    "mean": m, "min": score(lo), "max": score(hi)
+                })),
+                "has_next_observations": d.next_observations.is_some(),
+                "qpos_width": d.qpos.as_ref().map(|q| q.0),
+                "qvel_width": d.qvel.as_ref().map(|q| q.0),
+                "transitions": t.len(),
+                "next_obs": match next { NextObs::Shift => "shift", NextObs::File => "file" },
+            });
+            match format {
+                Format::Json => println!("{}", serde_json::to_string_pretty(&info)?),
+                Format::Md => {
+                    println!("# {name}\n");
+                    println!("rows          {}", d.len());
+                    println!("obs_dim       {}", d.obs_dim);
+                    println!("act_dim       {}", d.act_dim);
+                    println!("terminals     {}", info["terminals"]);
+                    println!("timeouts      {}", info["timeouts"]);
+                    println!("episodes      {}", rets.len());
+                    println!(
+                        "return        mean {mean:.3}, min {lo:.3}, max {hi:.3} (undiscounted, per episode)"
+                    );
+                    if let Some(m) = score(mean) {
+                        println!(
+                            "normalized    mean {m:.2}, min {:.2}, max {:.2} (D4RL, 100 = expert)",
+                            score(lo).unwrap_or(f64::NAN),
+                            score(hi).unwrap_or(f64::NAN)
+                        );
+                    }
+                    println!(
+                        "infos         qpos {}, qvel {}, next_observations {}",
+                        d.qpos
+                            .as_ref()
+                            .map_or("absent".to_string(), |q| format!("{} wide", q.0)),
+                        d.qvel
+                            .as_ref()
+                            .map_or("absent".to_string(), |q| format!("{} wide", q.0)),
+                        if d.next_observations.is_some() {
+                            "present"
+                        } else {
+                            "absent"
+                        }
+                    );
+                    println!(
+                        "transitions   {} ({})",
+                        t.len(),
+                        info["next_obs"].as_str().unwrap_or("")
+                    );
+                }
+            }
+            Ok(0)
+        }
         Command::Lp {
             fixture,
             starts,
@@ -615,6 +766,49 @@ fn env_command(c: EnvCommand) -> anyhow::Result<u8> {
             Ok(0)
         }
     }
+}
+
+#[cfg(feature = "sim")]
+fn dataset_collect(c: DatasetCommand) -> anyhow::Result<u8> {
+    use luc::data::collect::{DatasetKind, collect};
+    let DatasetCommand::Collect {
+        env,
+        kind,
+        size,
+        seed,
+        output,
+    } = c
+    else {
+        anyhow::bail!("internal: not a collect command");
+    };
+    let k = luc::sim::Kind::parse(&env).ok_or_else(|| {
+        anyhow::anyhow!("--env: unknown environment `{env}` (halfcheetah, hopper, walker2d)")
+    })?;
+    let kind = match kind {
+        DatasetKindArg::Random => DatasetKind::Random,
+        DatasetKindArg::Medium => DatasetKind::Medium,
+        DatasetKindArg::MediumReplay => DatasetKind::MediumReplay,
+        DatasetKindArg::Expert => DatasetKind::Expert,
+        DatasetKindArg::MediumExpert => DatasetKind::MediumExpert,
+    };
+    let d = collect(k, kind, size, seed, true)?;
+    luc::data::h5::write_d4rl(&output, &d)?;
+    let rets = d.episode_returns();
+    eprintln!(
+        "{}: {} rows, {} episodes, mean return {:.3}",
+        output.display(),
+        d.len(),
+        rets.len(),
+        rets.iter().sum::<f64>() / rets.len().max(1) as f64
+    );
+    Ok(0)
+}
+
+#[cfg(not(feature = "sim"))]
+fn dataset_collect(_: DatasetCommand) -> anyhow::Result<u8> {
+    anyhow::bail!(
+        "this luc was built without the `sim` feature: run scripts/native.sh mujoco assets, then cargo build --features sim"
+    )
 }
 
 #[cfg(not(feature = "sim"))]

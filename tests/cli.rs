@@ -771,3 +771,135 @@ fn export_prism_and_experiment_thm2() {
     expect_code(&o, 0, "thm2 --print-config");
     assert!(stdout(&o).contains("\"instances\": 1000"), "{}", stdout(&o));
 }
+
+#[test]
+fn dataset_info_validates_and_summarises() {
+    use luc::data::{D4rlArrays, h5::write_d4rl};
+    let dir = tempfile::tempdir().unwrap();
+    let n = 30;
+    let mut d = D4rlArrays {
+        obs_dim: 11,
+        act_dim: 3,
+        observations: vec![0.5; n * 11],
+        actions: vec![0.0; n * 3],
+        rewards: vec![1.0; n],
+        terminals: (0..n).map(|i| i == 9).collect(),
+        timeouts: (0..n).map(|i| i == 29).collect(),
+        next_observations: None,
+        qpos: Some((6, vec![0.0; n * 6])),
+        qvel: Some((6, vec![0.0; n * 6])),
+    };
+    let good = dir.path().join("hopper-tiny.hdf5");
+    write_d4rl(&good, &d).unwrap();
+    let o = luc(&[
+        "dataset",
+        "info",
+        good.to_str().unwrap(),
+        "--env",
+        "hopper",
+        "--format",
+        "json",
+    ]);
+    expect_code(&o, 0, "dataset info");
+    let j = json_of(&o);
+    assert_eq!(j["rows"], 30);
+    assert_eq!(j["episodes"], 2);
+    assert_eq!(j["return"]["mean"], 15.0);
+    // Rows 0..28 minus the one timeout row (29 is also the last): 29 transitions.
+    assert_eq!(j["transitions"], 29);
+    let s = j["normalized_score"]["mean"].as_f64().unwrap();
+    assert!((s - 100.0 * (15.0 + 20.272305) / (3234.3 + 20.272305)).abs() < 1e-9);
+    let o = luc(&[
+        "dataset",
+        "info",
+        good.to_str().unwrap(),
+        "--env",
+        "walker2d",
+    ]);
+    expect_code(&o, 2, "walker2d has 17-wide observations");
+    assert!(
+        stderr(&o).contains("observations") && stderr(&o).contains("17"),
+        "{}",
+        stderr(&o)
+    );
+    let o = luc(&[
+        "dataset",
+        "info",
+        good.to_str().unwrap(),
+        "--next-obs",
+        "file",
+    ]);
+    expect_code(&o, 2, "no next_observations");
+    assert!(stderr(&o).contains("next_observations"), "{}", stderr(&o));
+    d.rewards[4] = f32::INFINITY;
+    // The writer refuses a dataset with a non-finite reward, naming the row.
+    let bad = dir.path().join("bad.hdf5");
+    let e = write_d4rl(&bad, &d).unwrap_err().to_string();
+    assert!(e.contains("rewards[4]"), "{e}");
+    assert!(!bad.exists(), "nothing half-written");
+    let o = luc(&[
+        "dataset",
+        "info",
+        dir.path().join("missing.hdf5").to_str().unwrap(),
+    ]);
+    expect_code(&o, 2, "missing file");
+    assert!(stderr(&o).contains("missing.hdf5"), "{}", stderr(&o));
+}
+
+/// `luc dataset collect --kind random` writes a valid D4RL-layout file that `luc dataset info`
+/// reads; policy-generated kinds are refused with the reason.
+#[cfg(feature = "sim")]
+#[test]
+fn dataset_collect_random_then_info() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("hopper-random.hdf5");
+    let o = luc(&[
+        "dataset",
+        "collect",
+        "--env",
+        "hopper",
+        "--kind",
+        "random",
+        "--size",
+        "3000",
+        "--seed",
+        "3",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    expect_code(&o, 0, "dataset collect");
+    assert!(stderr(&o).contains("3000 rows"), "{}", stderr(&o));
+    let o = luc(&[
+        "dataset",
+        "info",
+        out.to_str().unwrap(),
+        "--env",
+        "hopper",
+        "--format",
+        "json",
+    ]);
+    expect_code(&o, 0, "dataset info");
+    let j = json_of(&o);
+    assert_eq!(j["rows"], 3000);
+    assert_eq!(j["qpos_width"], 6);
+    assert_eq!(j["has_next_observations"], true);
+    // Random actions on Hopper: D4RL's hopper-random scores about 1 (normalised).
+    let s = j["normalized_score"]["mean"].as_f64().unwrap();
+    assert!((-5.0..10.0).contains(&s), "{s}");
+    let o = luc(&[
+        "dataset",
+        "collect",
+        "--env",
+        "hopper",
+        "--kind",
+        "expert",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    expect_code(&o, 2, "expert needs checkpoints");
+    assert!(
+        stderr(&o).contains("behaviour checkpoints"),
+        "{}",
+        stderr(&o)
+    );
+}

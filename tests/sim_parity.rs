@@ -268,3 +268,81 @@ fn vec_env_rollout_is_independent_of_threads_and_of_call_splitting() {
     let mut venv = VecEnv::new(Kind::Hopper, 2, 0).unwrap();
     assert!(venv.rollout(3, |_, _, _, a| a[0] = f64::NAN).is_err());
 }
+
+/// `luc::data::dims` (the dataset validator's table, usable without MuJoCo) matches the
+/// simulator's observation, action, qpos and qvel widths.
+#[test]
+fn dataset_dims_match_the_simulator() {
+    for (kind, name) in [
+        (Kind::HalfCheetah, "halfcheetah"),
+        (Kind::Hopper, "hopper"),
+        (Kind::Walker2d, "walker2d"),
+    ] {
+        let env = Env::new(kind).unwrap();
+        let d = luc::data::dims(name).unwrap();
+        let (qpos, qvel) = env.state();
+        assert_eq!(
+            (env.obs_dim(), env.act_dim(), qpos.len(), qvel.len()),
+            (d.obs_dim, d.act_dim, d.nq, d.nv),
+            "{name}"
+        );
+    }
+}
+
+/// `luc::data::collect` (random kind): seeded and reproducible, valid for the environment, and
+/// its `infos/qpos`, `infos/qvel` are the state *before* each step: restoring them and replaying
+/// the row's action gives the row's `next_observations` and reward — to 1e-5, not bit for bit:
+/// MuJoCo's constraint solver warm-starts from the previous step's accelerations
+/// (`qacc_warmstart`), which (qpos, qvel) do not record, so a restored state converges to a
+/// solution that differs in the last bits (measured: at most 1.0e-7, the f32 rounding of the
+/// stored values).
+#[test]
+fn collected_random_datasets_replay_from_their_qpos_qvel() {
+    use luc::data::collect::{DatasetKind, collect};
+    let d = collect(Kind::Hopper, DatasetKind::Random, 600, 7, false).unwrap();
+    assert_eq!(
+        d,
+        collect(Kind::Hopper, DatasetKind::Random, 600, 7, false).unwrap()
+    );
+    assert_ne!(
+        d,
+        collect(Kind::Hopper, DatasetKind::Random, 600, 8, false).unwrap()
+    );
+    d.validate("collected", luc::data::dims("hopper")).unwrap();
+    assert_eq!(d.len(), 600);
+    // Random hopper episodes end by falling (terminal), well before the time limit.
+    assert!(d.terminals.iter().filter(|&&x| x).count() >= 5);
+    assert!(d.timeouts.iter().all(|&x| !x));
+    let mut env = Env::new(Kind::Hopper).unwrap();
+    let (nq, qpos) = d.qpos.clone().unwrap();
+    let (nv, qvel) = d.qvel.clone().unwrap();
+    let next = d.next_observations.clone().unwrap();
+    let mut worst = 0.0f64;
+    for i in (0..600).step_by(37) {
+        let a: Vec<f64> = d.action(i).iter().map(|&x| x as f64).collect();
+        let st = env
+            .transition(&qpos[i * nq..(i + 1) * nq], &qvel[i * nv..(i + 1) * nv], &a)
+            .unwrap();
+        for (j, (&x, &y)) in st.obs.iter().zip(&next[i * 11..(i + 1) * 11]).enumerate() {
+            let err = (x - y as f64).abs();
+            worst = worst.max(err);
+            assert!(
+                err <= 1e-5 * (1.0 + x.abs()),
+                "row {i}, obs {j}: {x} vs {y}"
+            );
+        }
+        assert!((st.reward - d.rewards[i] as f64).abs() <= 1e-5, "row {i}");
+        assert_eq!(st.terminated, d.terminals[i], "row {i}");
+    }
+    eprintln!("qpos/qvel replay: largest observation difference {worst:e}");
+    // Row i+1 starts where row i ended, except across episode boundaries.
+    for i in 0..599 {
+        if !d.terminals[i] && !d.timeouts[i] {
+            assert_eq!(d.obs(i + 1), &next[i * 11..(i + 1) * 11], "row {i}");
+        }
+    }
+    let e = collect(Kind::Hopper, DatasetKind::Medium, 10, 0, false)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("behaviour checkpoints"), "{e}");
+}
