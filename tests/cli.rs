@@ -772,6 +772,21 @@ fn export_prism_and_experiment_thm2() {
     assert!(stdout(&o).contains("\"instances\": 1000"), "{}", stdout(&o));
 }
 
+/// `luc dataset info FILE --env hopper --format json`, which must exit 0.
+fn hopper_dataset_info(file: &Path) -> Value {
+    let o = luc(&[
+        "dataset",
+        "info",
+        file.to_str().unwrap(),
+        "--env",
+        "hopper",
+        "--format",
+        "json",
+    ]);
+    expect_code(&o, 0, "dataset info");
+    json_of(&o)
+}
+
 #[test]
 fn dataset_info_validates_and_summarises() {
     use luc::data::{D4rlArrays, h5::write_d4rl};
@@ -791,17 +806,7 @@ fn dataset_info_validates_and_summarises() {
     };
     let good = dir.path().join("hopper-tiny.hdf5");
     write_d4rl(&good, &d).unwrap();
-    let o = luc(&[
-        "dataset",
-        "info",
-        good.to_str().unwrap(),
-        "--env",
-        "hopper",
-        "--format",
-        "json",
-    ]);
-    expect_code(&o, 0, "dataset info");
-    let j = json_of(&o);
+    let j = hopper_dataset_info(&good);
     assert_eq!(j["rows"], 30);
     assert_eq!(j["episodes"], 2);
     assert_eq!(j["return"]["mean"], 15.0);
@@ -869,17 +874,7 @@ fn dataset_collect_random_then_info() {
     ]);
     expect_code(&o, 0, "dataset collect");
     assert!(stderr(&o).contains("3000 rows"), "{}", stderr(&o));
-    let o = luc(&[
-        "dataset",
-        "info",
-        out.to_str().unwrap(),
-        "--env",
-        "hopper",
-        "--format",
-        "json",
-    ]);
-    expect_code(&o, 0, "dataset info");
-    let j = json_of(&o);
+    let j = hopper_dataset_info(&out);
     assert_eq!(j["rows"], 3000);
     assert_eq!(j["qpos_width"], 6);
     assert_eq!(j["has_next_observations"], true);
