@@ -1,9 +1,13 @@
 //! [feature `deep`] The deep half on libtorch 2.11.0 through `tch =0.24.0`.
 //!
-//! So far this module holds the toolchain layer that the agent (issue 5) stands on: which
-//! libtorch the binary was built against and runs with, and the choice of device. The library is
+//! So far this module holds the toolchain layer that the agent (issue 5) stands on (which
+//! libtorch the binary was built against and runs with, and the choice of device) and, in
+//! [`nets`], the agent's networks: the K-member critic as one batched matmul per layer and the
+//! tanh-Gaussian actor, with the reference's initialisations. The losses and training are next. The library is
 //! found through `LIBTORCH` (`.cargo/config.toml`, the venv's torch package linked by
 //! `scripts/native.sh torch`), and `build.rs` gives every binary an rpath to it.
+
+pub mod nets;
 
 use crate::error::{Error, Result};
 use serde::Serialize;
