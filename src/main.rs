@@ -953,7 +953,9 @@ fn experiment_command(c: ExperimentCommand) -> anyhow::Result<u8> {
                 }
                 Format::Json => println!("{}", serde_json::to_string_pretty(&report)?),
             }
-            Ok(if thm2_refuted(&report)? { 1 } else { 0 })
+            // RHS = 0 < LHS refutes Eq. 12 whatever the O(·) constant.
+            let refuted = report.rows.iter().any(|r| r.rhs_zero_lhs_positive > 0);
+            Ok(if refuted { 1 } else { 0 })
         }
         ExperimentCommand::BetaSweep {
             fixture,
@@ -1118,12 +1120,6 @@ fn check<S: Scalar>(mut inst: Instance<S>, o: &Opts) -> anyhow::Result<u8> {
         }
     }
     Ok(report.certificate.summary.exit_code as u8)
-}
-
-/// Whether a Theorem 2 report holds an instance with RHS = 0 < LHS (a refutation whatever the
-/// O(·) constant).
-fn thm2_refuted(report: &luc::experiment::thm2::Thm2Report) -> anyhow::Result<bool> {
-    Ok(report.rows.iter().any(|r| r.rhs_zero_lhs_positive > 0))
 }
 
 fn lp_summary(c: &luc::solve::lp::LpCertificate) -> String {

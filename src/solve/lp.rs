@@ -629,43 +629,38 @@ fn data_of(v: &Value) -> Result<LpData> {
 /// assembles the certificate.
 pub fn certify_lp<S: Scalar>(inst: &Instance<S>, settings: &LpSettings) -> Result<LpCertificate> {
     let data = LpData::from_instance(inst)?;
-    let optimal_shape = LpShape::new(&data, LpKind::Optimal, settings.starts);
-    // Without a usable W the optimal LP starts in S₀ itself.
-    let (optimal_shape, skipped) = match (optimal_shape, settings.reliable) {
-        (Ok(s), true) if data.threshold.is_some() => (s, None),
-        (r, want) => {
-            let reason = if !want {
-                Some("not asked for (--no-reliable)".to_string())
-            } else if data.threshold.is_none() {
-                Some("the instance has no threshold c".to_string())
-            } else {
-                r.as_ref().err().map(|e| e.to_string())
-            };
-            let mut plain = data.clone();
-            plain.threshold = None;
-            (
-                LpShape::new(&plain, LpKind::Optimal, settings.starts)?,
-                reason,
-            )
+    // The reliable LP's shape, or why it is not solved.
+    let reliable_shape = match (settings.reliable, &data.threshold) {
+        (false, _) => Err("not asked for (--no-reliable)".to_string()),
+        (true, None) => Err("the instance has no threshold c".to_string()),
+        (true, Some(_)) => {
+            LpShape::new(&data, LpKind::Reliable, settings.starts).map_err(|e| e.to_string())
         }
     };
-    let optimal = solve(&data, &optimal_shape, settings)?;
-    let (reliable, reliable_policy) = if skipped.is_none() {
-        let shape = LpShape::new(&data, LpKind::Reliable, settings.starts)?;
-        let sol = solve(&data, &shape, settings)?;
-        let pol = read_policy(&data, &sol)?;
-        let shown = pol
-            .iter()
-            .map(|(s, row)| {
-                (
-                    *s,
-                    row.iter().map(|(a, p)| (*a, rational_to_f64(p))).collect(),
-                )
-            })
-            .collect();
-        (Some(sol), Some(shown))
+    // With a reliable LP both start in S₀ ∩ W; without one the optimal LP starts in S₀ itself.
+    let optimal_shape = if reliable_shape.is_ok() {
+        LpShape::new(&data, LpKind::Optimal, settings.starts)?
     } else {
-        (None, None)
+        let mut plain = data.clone();
+        plain.threshold = None;
+        LpShape::new(&plain, LpKind::Optimal, settings.starts)?
+    };
+    let optimal = solve(&data, &optimal_shape, settings)?;
+    let (reliable, reliable_policy, skipped) = match reliable_shape {
+        Ok(shape) => {
+            let sol = solve(&data, &shape, settings)?;
+            let shown = read_policy(&data, &sol)?
+                .iter()
+                .map(|(s, row)| {
+                    (
+                        *s,
+                        row.iter().map(|(a, p)| (*a, rational_to_f64(p))).collect(),
+                    )
+                })
+                .collect();
+            (Some(sol), Some(shown), None)
+        }
+        Err(why) => (None, None, Some(why)),
     };
     let price = reliable.as_ref().map(|r| optimal.value - r.value);
     Ok(LpCertificate {
@@ -682,15 +677,24 @@ pub fn certify_lp<S: Scalar>(inst: &Instance<S>, settings: &LpSettings) -> Resul
 
 /// The policy of an LP solution, exact: `π(a|s) = x(s,a)⁺ / Σ_b x(s,b)⁺` (the doubles read as
 /// exact rationals); at a state with no occupancy the allowed action of least ζ; then, where
-/// the ζ row `Σ_a π(a|s)(ζ(s,a) − c) ≤ 0` fails (by rounding), the smallest exact mix towards
-/// that action that satisfies it.
+/// the ζ row `Σ_a π(a|s)(ζ(s,a) − c) ≤ 0` fails (by rounding), the actions with ζ > c are scaled
+/// down just enough, exactly, and their mass moves to that action.
 pub fn read_policy(data: &LpData, sol: &LpSolution) -> Result<PolicyRows> {
     let m = data.m();
     let mut out: PolicyRows = Vec::new();
-    let rows: Vec<usize> = sol.v.iter().map(|e| e.0).collect();
-    for &s in &rows {
+    // The variables of each state, grouped in one pass over x.
+    let mut by_state: Vec<Vec<(usize, usize, f64)>> = vec![Vec::new(); data.n()];
+    for (j, &e) in sol.x.iter().enumerate() {
+        by_state
+            .get_mut(e.0)
+            .ok_or_else(|| {
+                Error::invalid("certificate", format!("x[{j}]"), "a state out of range")
+            })?
+            .push(e);
+    }
+    for &(s, _) in &sol.v {
         let mut row: Vec<(usize, Rational)> = Vec::new();
-        let pairs: Vec<&(usize, usize, f64)> = sol.x.iter().filter(|e| e.0 == s).collect();
+        let pairs = by_state.get(s).map(Vec::as_slice).unwrap_or(&[]);
         if pairs.is_empty() {
             return Err(Error::invalid(
                 "certificate",
@@ -699,7 +703,7 @@ pub fn read_policy(data: &LpData, sol: &LpSolution) -> Result<PolicyRows> {
             ));
         }
         let mut total = Rational::zero();
-        for &&(_, a, x) in &pairs {
+        for &(_, a, x) in pairs {
             let x = Rational::from_float(x.max(0.0)).unwrap_or_else(Rational::zero);
             total += &x;
             row.push((a, x));
