@@ -74,15 +74,8 @@ fn random_instance(seed: u64) -> Instance<Rational> {
     } else {
         let rows = (0..n * m)
             .map(|_| {
-                let k = rng.random_range(1..=3.min(n));
-                let mut succ: Vec<u32> = Vec::new();
-                while succ.len() < k {
-                    let t = rng.random_range(0..n) as u32;
-                    if !succ.contains(&t) {
-                        succ.push(t);
-                    }
-                }
-                succ.sort_unstable();
+                let succ = luc::experiment::random_support(&mut rng, n);
+                let k = succ.len();
                 succ.into_iter().zip(distribution(&mut rng, k)).collect()
             })
             .collect();

@@ -9,7 +9,7 @@
 use super::D4rlArrays;
 use crate::error::{Error, Result};
 use crate::sim::{Env, Kind};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
@@ -56,10 +56,6 @@ pub fn collect(
         return Err(Error::Usage("--size must be at least 1".into()));
     }
     let mut e = Env::new(env)?;
-    let (low, high) = {
-        let (l, h) = e.action_bounds();
-        (l.to_vec(), h.to_vec())
-    };
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (obs_dim, act_dim) = (e.obs_dim(), e.act_dim());
     let mut d = D4rlArrays {
@@ -85,11 +81,7 @@ pub fn collect(
         let (p, v) = e.state();
         nq = p.len();
         nv = v.len();
-        let a: Vec<f64> = low
-            .iter()
-            .zip(&high)
-            .map(|(l, h)| rng.random_range(*l..=*h))
-            .collect();
+        let a = e.uniform_action(&mut rng);
         let st = e.step(&a)?;
         d.observations.extend(obs.iter().map(|&x| x as f32));
         d.actions.extend(a.iter().map(|&x| x as f32));

@@ -11,6 +11,37 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+/// A random support of `P(·|s,a)` over `n` states: 1–3 (at most `n`) distinct successors,
+/// sorted. (Used by [`RandomProblem::draw`] and the Storm cross-check's generator; the order of
+/// the random draws is part of every seeded result.)
+pub fn random_support<R: Rng>(rng: &mut R, n: usize) -> Vec<u32> {
+    let k = rng.random_range(1..=3.min(n));
+    let mut succ: Vec<u32> = Vec::new();
+    while succ.len() < k {
+        let t = rng.random_range(0..n) as u32;
+        if !succ.contains(&t) {
+            succ.push(t);
+        }
+    }
+    succ.sort_unstable();
+    succ
+}
+
+/// The checks every experiment makes of its run settings: at least one instance, and a finite,
+/// nonnegative f64 tolerance.
+pub(crate) fn check_run(instances: usize, tolerance: f64) -> crate::error::Result<()> {
+    use crate::error::Error;
+    if instances == 0 {
+        return Err(Error::Usage("--instances: must be at least 1".into()));
+    }
+    if !(tolerance.is_finite() && tolerance >= 0.0) {
+        return Err(Error::Usage(format!(
+            "tolerance: {tolerance} must be finite and ≥ 0"
+        )));
+    }
+    Ok(())
+}
+
 /// The shape of the random offline problems: an MDP, a behaviour policy and a dataset drawn from it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -75,15 +106,8 @@ impl RandomProblem {
         } else {
             let rows: Vec<Vec<(u32, f64)>> = (0..n * m)
                 .map(|_| {
-                    let k = rng.random_range(1..=3.min(n));
-                    let mut succ: Vec<u32> = Vec::new();
-                    while succ.len() < k {
-                        let t = rng.random_range(0..n) as u32;
-                        if !succ.contains(&t) {
-                            succ.push(t);
-                        }
-                    }
-                    succ.sort_unstable();
+                    let succ = random_support(&mut rng, n);
+                    let k = succ.len();
                     let w: Vec<f64> = (0..k).map(|_| rng.random_range(1..=4) as f64).collect();
                     let z: f64 = w.iter().sum();
                     succ.into_iter().zip(w.into_iter().map(|x| x / z)).collect()

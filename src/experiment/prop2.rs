@@ -512,15 +512,7 @@ pub fn shrink(
 
 /// Runs the experiment (in parallel over problems; the result does not depend on the threads).
 pub fn run(cfg: &Prop2Config, progress: &indicatif::ProgressBar) -> Result<Prop2Report> {
-    if cfg.instances == 0 {
-        return Err(Error::Usage("--instances: must be at least 1".into()));
-    }
-    if !(cfg.tolerance.is_finite() && cfg.tolerance >= 0.0) {
-        return Err(Error::Usage(format!(
-            "tolerance: {} must be finite and ≥ 0",
-            cfg.tolerance
-        )));
-    }
+    super::check_run(cfg.instances, cfg.tolerance)?;
     let runs: Vec<Result<Run>> = (0..cfg.instances as u64)
         .into_par_iter()
         .map(|i| {

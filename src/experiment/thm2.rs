@@ -970,15 +970,7 @@ fn run_one(cfg: &Thm2Config, seed: u64) -> Result<Run> {
 }
 
 fn validate(cfg: &Thm2Config) -> Result<()> {
-    if cfg.instances == 0 {
-        return Err(Error::Usage("--instances: must be at least 1".into()));
-    }
-    if !(cfg.tolerance.is_finite() && cfg.tolerance >= 0.0) {
-        return Err(Error::Usage(format!(
-            "tolerance: {} must be finite and ≥ 0",
-            cfg.tolerance
-        )));
-    }
+    super::check_run(cfg.instances, cfg.tolerance)?;
     if cfg.estimators.is_empty() {
         return Err(Error::Usage("estimators: name at least one".into()));
     }

@@ -200,6 +200,15 @@ impl Env {
     pub fn action_bounds(&self) -> (&[f64], &[f64]) {
         (&self.low, &self.high)
     }
+    /// A uniformly random action within the bounds (Gymnasium's `action_space.sample()`), one
+    /// draw per dimension in order.
+    pub fn uniform_action<R: Rng>(&self, rng: &mut R) -> Vec<f64> {
+        self.low
+            .iter()
+            .zip(&self.high)
+            .map(|(l, h)| rng.random_range(*l..=*h))
+            .collect()
+    }
     /// Seconds per environment step (`timestep × frame_skip`).
     pub fn dt(&self) -> f64 {
         self.model.ffi().opt.timestep * self.spec.frame_skip as f64
@@ -731,7 +740,6 @@ pub fn random_rollouts(
     progress: bool,
 ) -> Result<Vec<(f64, usize)>> {
     let mut env = Env::new(kind)?;
-    let (low, high) = (env.low.clone(), env.high.clone());
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let bar = if progress {
         indicatif::ProgressBar::new(episodes as u64)
@@ -747,11 +755,7 @@ pub fn random_rollouts(
         env.reset(seed.wrapping_add(ep as u64));
         let (mut ret, mut len) = (0.0, 0);
         loop {
-            let a: Vec<f64> = low
-                .iter()
-                .zip(&high)
-                .map(|(l, h)| rng.random_range(*l..=*h))
-                .collect();
+            let a = env.uniform_action(&mut rng);
             let st = env.step(&a)?;
             ret += st.reward;
             len += 1;
