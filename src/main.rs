@@ -182,6 +182,69 @@ enum Command {
         #[command(subcommand)]
         command: ExperimentCommand,
     },
+    /// Train an offline agent (needs `--features sim,deep`): LUC, RORL, SAC-N, PBRL or behaviour
+    /// cloning on a D4RL-layout dataset, with a progress bar, `OUT/metrics.jsonl`, periodic
+    /// evaluation and atomic checkpoints (`OUT/checkpoint.safetensors`). Exit 0 done, 2 bad input
+    /// or a loss that is not finite (the step and the loss are named).
+    Train {
+        /// halfcheetah, hopper or walker2d (not needed with --config or --resume).
+        #[arg(long)]
+        env: Option<String>,
+        /// An HDF5 file, or a dataset kind (random, medium, medium-replay, expert,
+        /// medium-expert) meaning `datasets/ENV-KIND.hdf5` (`luc dataset collect` writes it).
+        #[arg(long)]
+        dataset: String,
+        /// The task row of the hyperparameter tables (default: the kind in the dataset's name).
+        #[arg(long)]
+        kind: Option<String>,
+        /// luc, rorl, sac-n, pbrl or bc.
+        #[arg(long, default_value = "luc")]
+        algo: String,
+        /// benchmark (the paper's and the reference's full setting), attack (RORL's attack
+        /// table, Table 7), or cpu-small (small networks and budget for a 2-core CPU).
+        #[arg(long, default_value = "benchmark")]
+        preset: String,
+        /// A configuration file (JSON, every field; `--print-config` shows one) instead of a preset.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Override the number of gradient steps.
+        #[arg(long)]
+        steps: Option<u64>,
+        /// cpu, cuda, cuda:N or auto.
+        #[arg(long, default_value = "cpu")]
+        device: String,
+        /// The run directory (default `runs/ENV-KIND-ALGO-PRESET-sSEED`).
+        #[arg(long, short)]
+        out: Option<PathBuf>,
+        /// Continue the run in --out from its checkpoint (its own configuration is used).
+        #[arg(long)]
+        resume: bool,
+        /// Successors: `shift` (qlearning_dataset) or `file` (the file's next_observations).
+        #[arg(long, value_enum, default_value = "shift")]
+        next_obs: NextObsArg,
+        /// libtorch's intra-op threads (default: libtorch's own choice).
+        #[arg(long)]
+        threads: Option<i32>,
+        /// Print the configuration as JSON and exit.
+        #[arg(long)]
+        print_config: bool,
+    },
+    /// Evaluate a checkpoint (needs `--features sim,deep`): episode returns and D4RL normalised
+    /// scores of the deterministic policy tanh(mean).
+    Eval {
+        checkpoint: PathBuf,
+        #[arg(long, default_value_t = 10)]
+        episodes: usize,
+        /// Episode k resets with seed SEED + k.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, default_value = "cpu")]
+        device: String,
+        #[arg(long, value_enum, default_value = "md")]
+        format: Format,
+    },
     /// The deep agent's libtorch (needs a build with `--features deep`).
     Deep {
         #[command(subcommand)]
@@ -403,6 +466,7 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
     match cli.command {
         Command::Env { command } => env_command(command),
         Command::Deep { command } => deep_command(command),
+        c @ (Command::Train { .. } | Command::Eval { .. }) => train_command(c),
         Command::Experiment { command } => experiment_command(command),
         Command::Dataset {
             command: c @ DatasetCommand::Collect { .. },
@@ -1043,6 +1107,229 @@ fn deep_command(c: DeepCommand) -> anyhow::Result<u8> {
             Ok(0)
         }
     }
+}
+
+/// The task row of `--dataset` (a kind, or a file whose name contains one), longest match first.
+#[cfg(all(feature = "deep", feature = "sim"))]
+fn dataset_kind(dataset: &str, kind: Option<&str>) -> anyhow::Result<String> {
+    use luc::deep::config::TASKS;
+    if let Some(k) = kind {
+        return Ok(k.to_string());
+    }
+    if TASKS.contains(&dataset) {
+        return Ok(dataset.to_string());
+    }
+    let stem = Path::new(dataset)
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("");
+    let mut found: Vec<&str> = TASKS.iter().copied().filter(|t| stem.contains(t)).collect();
+    found.sort_by_key(|t| std::cmp::Reverse(t.len()));
+    found.first().map(|t| t.to_string()).ok_or_else(|| {
+        anyhow::anyhow!(
+            "--dataset {dataset}: say which task row of the hyperparameter tables it is with \
+             --kind ({})",
+            TASKS.join(", ")
+        )
+    })
+}
+
+/// `--dataset`: a file, or a kind meaning `datasets/ENV-KIND.hdf5`.
+#[cfg(all(feature = "deep", feature = "sim"))]
+fn resolve_dataset(env: &str, dataset: &str) -> anyhow::Result<PathBuf> {
+    use luc::deep::config::TASKS;
+    let p = PathBuf::from(dataset);
+    if p.exists() {
+        return Ok(p);
+    }
+    if TASKS.contains(&dataset) {
+        let f = PathBuf::from(format!("datasets/{env}-{dataset}.hdf5"));
+        if !f.exists() {
+            anyhow::bail!(
+                "--dataset {dataset}: {} does not exist; make it with `luc dataset collect --env \
+                 {env} --kind {dataset} -o {}`",
+                f.display(),
+                f.display()
+            );
+        }
+        return Ok(f);
+    }
+    anyhow::bail!(
+        "--dataset {dataset}: no such file (nor a dataset kind: {})",
+        TASKS.join(", ")
+    )
+}
+
+#[cfg(all(feature = "deep", feature = "sim"))]
+fn train_command(c: Command) -> anyhow::Result<u8> {
+    use luc::deep::config::{Algo, Config};
+    use luc::deep::train;
+    match c {
+        Command::Train {
+            env,
+            dataset,
+            kind,
+            algo,
+            preset,
+            config,
+            seed,
+            steps,
+            device,
+            out,
+            resume,
+            next_obs,
+            threads,
+            print_config,
+        } => {
+            if let Some(n) = threads {
+                if n < 1 {
+                    anyhow::bail!("--threads {n}: must be at least 1");
+                }
+                tch::set_num_threads(n);
+            }
+            let dev = luc::deep::device(&device)?;
+            let mut cfg = match &config {
+                Some(path) => Config::read(path)?,
+                None => {
+                    let env = env.clone().ok_or_else(|| {
+                        anyhow::anyhow!("--env is needed (or --config FILE, or --resume)")
+                    })?;
+                    if !print_config {
+                        resolve_dataset(&env, &dataset)?;
+                    }
+                    let k = dataset_kind(&dataset, kind.as_deref())?;
+                    let a = Algo::parse(&algo).ok_or_else(|| {
+                        anyhow::anyhow!("--algo {algo}: expected luc, rorl, sac-n, pbrl or bc")
+                    })?;
+                    Config::preset(a, &env, &k, &preset, seed.unwrap_or(0))?
+                }
+            };
+            if let Some(s) = seed {
+                cfg.seed = s;
+            }
+            if let Some(s) = steps {
+                cfg.steps = s;
+            }
+            cfg.validate("config")?;
+            if print_config {
+                println!("{}", serde_json::to_string_pretty(&cfg)?);
+                return Ok(0);
+            }
+            let file = resolve_dataset(&cfg.env, &dataset)?;
+            let out = out.unwrap_or_else(|| {
+                PathBuf::from(format!(
+                    "runs/{}-{}-{}-{}-s{}",
+                    cfg.env,
+                    cfg.task,
+                    cfg.algo.name(),
+                    cfg.preset,
+                    cfg.seed
+                ))
+            });
+            if !resume {
+                eprintln!("{}", serde_json::to_string_pretty(&cfg)?);
+            }
+            let s = train::train(&train::TrainRun {
+                config: cfg,
+                dataset: file,
+                next_obs: match next_obs {
+                    NextObsArg::Shift => luc::data::NextObs::Shift,
+                    NextObsArg::File => luc::data::NextObs::File,
+                },
+                out,
+                device: dev,
+                resume,
+                progress: true,
+            })?;
+            println!(
+                "{}: {} updates in {:.1} s{}",
+                s.out.display(),
+                s.steps,
+                s.seconds,
+                s.resumed_from
+                    .map(|r| format!(" (resumed from {r})"))
+                    .unwrap_or_default()
+            );
+            if let Some(e) = &s.last_eval {
+                println!(
+                    "final evaluation: return {:.1}, normalised score {:.1} ± {:.1} over {} episodes",
+                    e.mean_return,
+                    e.mean_normalized,
+                    e.std_normalized,
+                    e.returns.len()
+                );
+            }
+            Ok(0)
+        }
+        Command::Eval {
+            checkpoint,
+            episodes,
+            seed,
+            device,
+            format,
+        } => {
+            if episodes == 0 {
+                anyhow::bail!("--episodes must be at least 1");
+            }
+            let dev = luc::deep::device(&device)?;
+            let (agent, meta) = train::load_checkpoint(&checkpoint, dev)?;
+            let e = train::evaluate(&agent, episodes, |k| seed.wrapping_add(k))?;
+            match format {
+                Format::Json => {
+                    let v = serde_json::json!({
+                        "checkpoint": checkpoint.display().to_string(),
+                        "config": meta.config,
+                        "step": meta.step,
+                        "evaluation": e,
+                    });
+                    println!("{}", serde_json::to_string_pretty(&v)?);
+                }
+                Format::Md => {
+                    let c = &meta.config;
+                    println!(
+                        "# {} — {} on {}-{} ({} preset, seed {}), {} updates",
+                        checkpoint.display(),
+                        c.algo.name(),
+                        c.env,
+                        c.task,
+                        c.preset,
+                        c.seed,
+                        meta.step
+                    );
+                    if let Some(l) = &c.luc {
+                        println!(
+                            "\nLUC penalty slot: {:?} (β = {}, λ_LUC = {})",
+                            l.slot, l.beta, l.weight
+                        );
+                    }
+                    println!("\n| episode | seed | length | return | normalised score |");
+                    println!("|---|---|---|---|---|");
+                    for k in 0..episodes {
+                        println!(
+                            "| {k} | {} | {} | {:.2} | {:.2} |",
+                            seed.wrapping_add(k as u64),
+                            e.lengths[k],
+                            e.returns[k],
+                            e.normalized[k]
+                        );
+                    }
+                    println!(
+                        "\nmean return {:.2}; normalised score {:.2} ± {:.2} (population std)",
+                        e.mean_return, e.mean_normalized, e.std_normalized
+                    );
+                }
+            }
+            Ok(0)
+        }
+        _ => anyhow::bail!("internal: not a train command"),
+    }
+}
+
+#[cfg(not(all(feature = "deep", feature = "sim")))]
+fn train_command(_: Command) -> anyhow::Result<u8> {
+    anyhow::bail!(
+        "this luc was built without the `sim` and `deep` features: run scripts/native.sh, then cargo build --features sim,deep"
+    )
 }
 
 #[cfg(not(feature = "deep"))]

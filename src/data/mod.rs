@@ -235,38 +235,44 @@ impl Transitions {
     /// Per observation dimension, the mean and the population standard deviation (ddof = 0) of
     /// `observations`: RORL's input normalisation statistics (reference §1.1), in f64.
     pub fn obs_stats(&self) -> (Vec<f64>, Vec<f64>) {
-        let (n, d) = (self.len(), self.obs_dim);
-        let mut mean = vec![0.0; d];
-        for i in 0..n {
-            for j in 0..d {
-                mean[j] += self.observations[i * d + j] as f64;
-            }
-        }
-        for m in mean.iter_mut() {
-            *m /= n.max(1) as f64;
-        }
-        let mut var = vec![0.0; d];
-        for i in 0..n {
-            for j in 0..d {
-                let e = self.observations[i * d + j] as f64 - mean[j];
-                var[j] += e * e;
-            }
-        }
-        let std = var.iter().map(|v| (v / n.max(1) as f64).sqrt()).collect();
-        (mean, std)
+        obs_stats(&self.observations, self.obs_dim, 0..self.len())
     }
 }
 
-/// The transitions of a validated dataset (see [`NextObs`]).
-pub fn qlearning_dataset(data: &D4rlArrays, next: NextObs, file: &str) -> Result<Transitions> {
-    let (d, a) = (data.obs_dim, data.act_dim);
-    let mut t = Transitions {
-        obs_dim: d,
-        act_dim: a,
-        ..Default::default()
-    };
+/// The mean and population standard deviation (ddof = 0), per dimension, of rows `rows` of the
+/// row-major `observations` of width `d`, in f64.
+pub fn obs_stats(
+    observations: &[f32],
+    d: usize,
+    rows: impl Iterator<Item = usize> + Clone,
+) -> (Vec<f64>, Vec<f64>) {
+    let mut mean = vec![0.0; d];
+    let mut n = 0usize;
+    for i in rows.clone() {
+        n += 1;
+        for j in 0..d {
+            mean[j] += observations[i * d + j] as f64;
+        }
+    }
+    for m in mean.iter_mut() {
+        *m /= n.max(1) as f64;
+    }
+    let mut var = vec![0.0; d];
+    for i in rows {
+        for j in 0..d {
+            let e = observations[i * d + j] as f64 - mean[j];
+            var[j] += e * e;
+        }
+    }
+    let std = var.iter().map(|v| (v / n.max(1) as f64).sqrt()).collect();
+    (mean, std)
+}
+
+/// The dataset rows [`qlearning_dataset`] keeps (see [`NextObs`]); `file` names the dataset in
+/// the error when `--next-obs file` finds no `next_observations`.
+pub fn kept_rows(data: &D4rlArrays, next: NextObs, file: &str) -> Result<Vec<usize>> {
     let n = data.len();
-    let keep: Vec<usize> = match next {
+    Ok(match next {
         NextObs::Shift => (0..n.saturating_sub(1))
             .filter(|&i| !data.timeouts[i])
             .collect(),
@@ -280,7 +286,18 @@ pub fn qlearning_dataset(data: &D4rlArrays, next: NextObs, file: &str) -> Result
             }
             (0..n).collect()
         }
+    })
+}
+
+/// The transitions of a validated dataset (see [`NextObs`]).
+pub fn qlearning_dataset(data: &D4rlArrays, next: NextObs, file: &str) -> Result<Transitions> {
+    let (d, a) = (data.obs_dim, data.act_dim);
+    let mut t = Transitions {
+        obs_dim: d,
+        act_dim: a,
+        ..Default::default()
     };
+    let keep = kept_rows(data, next, file)?;
     t.observations.reserve(keep.len() * d);
     t.next_observations.reserve(keep.len() * d);
     t.actions.reserve(keep.len() * a);

@@ -7,7 +7,10 @@
 //! found through `LIBTORCH` (`.cargo/config.toml`, the venv's torch package linked by
 //! `scripts/native.sh torch`), and `build.rs` gives every binary an rpath to it.
 
+pub mod agent;
+pub mod config;
 pub mod nets;
+pub mod train;
 
 use crate::error::{Error, Result};
 use serde::Serialize;
@@ -99,8 +102,15 @@ pub fn device(name: &str) -> Result<Device> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
+
+    /// libtorch's generator is global to the process: tests that depend on its draws (or reseed
+    /// it) take turns.
+    pub(crate) fn torch_rng_lock() -> std::sync::MutexGuard<'static, ()> {
+        static TORCH_RNG: std::sync::Mutex<()> = std::sync::Mutex::new(());
+        TORCH_RNG.lock().unwrap_or_else(|e| e.into_inner())
+    }
 
     #[test]
     fn device_names() {

@@ -125,6 +125,14 @@ impl EnsembleCritic {
         EnsembleCritic { k, norm, layers }
     }
 
+    /// The trained tensors, in a fixed order (the optimiser's state follows it).
+    pub fn params(&self) -> Vec<Tensor> {
+        self.layers
+            .iter()
+            .flat_map(|l| [l.w.shallow_clone(), l.b.shallow_clone()])
+            .collect()
+    }
+
     /// `Q_k(s, a)` for every member: `obs` `[B, obs_dim]`, `act` `[B, act_dim]` → `[K, B]`.
     pub fn forward(&self, obs: &Tensor, act: &Tensor) -> Tensor {
         let x = Tensor::cat(&[self.norm.apply(obs), act.shallow_clone()], 1);
@@ -178,6 +186,8 @@ pub struct PolicySample {
     pub log_prob: Tensor,
     /// `[B, act_dim]`, before the tanh.
     pub mean: Tensor,
+    /// `[B, act_dim]`, clamped to `[−5, 2]`.
+    pub log_std: Tensor,
 }
 
 impl TanhGaussianPolicy {
@@ -211,7 +221,17 @@ impl TanhGaussianPolicy {
         }
     }
 
-    fn trunk(&self, obs: &Tensor) -> (Tensor, Tensor) {
+    /// The trained tensors, in a fixed order.
+    pub fn params(&self) -> Vec<Tensor> {
+        self.hidden
+            .iter()
+            .chain([&self.mean, &self.log_std])
+            .flat_map(|l| [l.w.shallow_clone(), l.b.shallow_clone()])
+            .collect()
+    }
+
+    /// The Gaussian's `(mean, log_std)` before the tanh, `log_std` clamped to `[−5, 2]`.
+    pub fn trunk(&self, obs: &Tensor) -> (Tensor, Tensor) {
         let mut h = self.norm.apply(obs);
         for l in &self.hidden {
             h = l.forward(&h).relu();
@@ -237,6 +257,7 @@ impl TanhGaussianPolicy {
             action,
             log_prob,
             mean,
+            log_std,
         }
     }
 
@@ -249,6 +270,7 @@ impl TanhGaussianPolicy {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::deep::tests::torch_rng_lock;
     use tch::{Device, nn};
 
     fn max_abs(t: &Tensor) -> f64 {
@@ -257,6 +279,7 @@ mod tests {
 
     #[test]
     fn the_batched_ensemble_equals_k_separate_networks() {
+        let _g = torch_rng_lock();
         tch::manual_seed(0);
         let vs = nn::VarStore::new(Device::Cpu);
         let (k, obs_dim, act_dim, width) = (5, 4, 2, 16);
@@ -298,6 +321,7 @@ mod tests {
 
     #[test]
     fn initialisations_follow_the_reference() {
+        let _g = torch_rng_lock();
         tch::manual_seed(1);
         let vs = nn::VarStore::new(Device::Cpu);
         let q = EnsembleCritic::new(&vs.root(), 10, 11, 3, 256, 3, None);
@@ -314,6 +338,7 @@ mod tests {
 
     #[test]
     fn tanh_gaussian_log_prob_matches_the_density() {
+        let _g = torch_rng_lock();
         tch::manual_seed(2);
         let vs = nn::VarStore::new(Device::Cpu);
         let p = TanhGaussianPolicy::new(&vs.root(), 3, 2, 32, 2, None);

@@ -1,0 +1,729 @@
+//! [feature `deep`] The offline agent: one update step of SAC-N, RORL, LUC, PBRL or behaviour
+//! cloning on the networks of [`super::nets`], as the reference codes it
+//! (`../shared/reference/rorl-pbrl.md` §1.3–§1.6; its "faithfulness checklist" §8 is followed
+//! item by item, see [`Agent::update`]).
+//!
+//! The optimiser is Adam written out here (PyTorch's defaults: β = (0.9, 0.999), ε = 1e-8, the
+//! bias-corrected update `p ← p − lr/(1−β₁ᵗ) · m / (√v/√(1−β₂ᵗ) + ε)`), because its state must be
+//! saved in a checkpoint and restored for `--resume` to continue a run bit for bit, which
+//! `tch::nn::Optimizer` does not expose. All randomness of update `t` is drawn from libtorch's
+//! generator reseeded with `(seed, t)` ([`step_seed`]), so that a resumed run draws what the
+//! uninterrupted one drew. That generator is global to the process: two agents updating at once in
+//! one process would interleave their draws (the CLI trains one agent per process).
+
+use super::config::{Algo, Config, LucSlot};
+use super::nets::{EnsembleCritic, TanhGaussianPolicy};
+use crate::error::{Error, Result};
+use serde::Serialize;
+use tch::nn::{self, Init};
+use tch::{Device, Kind, Tensor};
+
+/// Adam with PyTorch's update rule, its moments kept per parameter.
+#[derive(Debug)]
+pub struct Adam {
+    pub lr: f64,
+    pub beta1: f64,
+    pub beta2: f64,
+    pub eps: f64,
+    /// Steps taken.
+    pub t: i64,
+    pub m: Vec<Tensor>,
+    pub v: Vec<Tensor>,
+}
+
+impl Adam {
+    pub fn new(params: &[Tensor], lr: f64) -> Adam {
+        let zeros = || params.iter().map(|p| p.zeros_like()).collect();
+        Adam {
+            lr,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+            t: 0,
+            m: zeros(),
+            v: zeros(),
+        }
+    }
+
+    /// One step on `params` with `grads` (an undefined gradient leaves its parameter alone).
+    pub fn step(&mut self, params: &[Tensor], grads: &[Tensor]) {
+        self.t += 1;
+        let bc1 = 1.0 - self.beta1.powi(self.t as i32);
+        let bc2 = 1.0 - self.beta2.powi(self.t as i32);
+        tch::no_grad(|| {
+            for (((p, g), m), v) in params
+                .iter()
+                .zip(grads)
+                .zip(self.m.iter_mut())
+                .zip(self.v.iter_mut())
+            {
+                if !g.defined() {
+                    continue;
+                }
+                let _ = m.g_mul_scalar_(self.beta1);
+                let _ = m.g_add_(&(g * (1.0 - self.beta1)));
+                let _ = v.g_mul_scalar_(self.beta2);
+                let _ = v.g_add_(&(g * g * (1.0 - self.beta2)));
+                let denom = v.sqrt() / bc2.sqrt() + self.eps;
+                let mut p = p.shallow_clone();
+                let _ = p.g_sub_(&(&*m / denom * (self.lr / bc1)));
+            }
+        });
+    }
+}
+
+/// A minibatch on the agent's device: `obs` `[B, D]`, `act` `[B, A]`, `rew` `[B]`, `next_obs`
+/// `[B, D]`, `done` `[B]` (1.0 for terminal rows).
+#[derive(Debug)]
+pub struct Batch {
+    pub obs: Tensor,
+    pub act: Tensor,
+    pub rew: Tensor,
+    pub next_obs: Tensor,
+    pub done: Tensor,
+}
+
+/// What one update measured (means over the batch); a term that is off is 0.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Losses {
+    /// The update's 0-based index.
+    pub step: u64,
+    pub q_loss: f64,
+    pub td: f64,
+    pub q_smooth: f64,
+    pub ood: f64,
+    pub policy_loss: f64,
+    pub policy_smooth: f64,
+    pub alpha: f64,
+    pub alpha_loss: f64,
+    /// Mean Q_j(s, a) on the batch.
+    pub q_data: f64,
+    /// Mean OOD uncertainty u (RORL's std_j Q_j(ŝ,â), or LUC's penalty P).
+    pub ood_u: f64,
+    /// Mean std_j Q_j(ŝ',â') of LUC's next-state term.
+    pub luc_next_u: f64,
+    /// β_ood at this step.
+    pub beta_ood: f64,
+}
+
+impl Losses {
+    /// The loss names and values that must be finite.
+    fn named(&self) -> [(&'static str, f64); 9] {
+        [
+            ("q_loss", self.q_loss),
+            ("td", self.td),
+            ("q_smooth", self.q_smooth),
+            ("ood", self.ood),
+            ("policy_loss", self.policy_loss),
+            ("policy_smooth", self.policy_smooth),
+            ("alpha_loss", self.alpha_loss),
+            ("alpha", self.alpha),
+            ("q_data", self.q_data),
+        ]
+    }
+}
+
+/// The seed of update `t` of a run seeded `seed` (splitmix64 of the pair).
+pub fn step_seed(seed: u64, t: u64) -> u64 {
+    let mut z = seed
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add(t)
+        .wrapping_add(0x632B_E59B_D9B4_E019);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The agent: online and target ensembles, actor, temperature and their optimisers.
+pub struct Agent {
+    pub cfg: Config,
+    pub obs_dim: i64,
+    pub act_dim: i64,
+    pub device: Device,
+    pub vs: nn::VarStore,
+    pub q: EnsembleCritic,
+    pub q_target: EnsembleCritic,
+    pub pi: TanhGaussianPolicy,
+    pub log_alpha: Tensor,
+    q_params: Vec<Tensor>,
+    q_target_params: Vec<Tensor>,
+    pi_params: Vec<Tensor>,
+    pub opt_q: Adam,
+    pub opt_pi: Adam,
+    pub opt_alpha: Adam,
+    /// Updates done.
+    pub step: u64,
+    /// The perturbation unit per observation dimension: the dataset's σ with `norm_input`, else 1.
+    noise_unit: Tensor,
+}
+
+impl Agent {
+    /// A fresh agent; `stats` are the dataset's observation mean and population std (used when
+    /// `cfg.norm_input`). The online ensemble, the target ensemble and the actor are initialised
+    /// in that order from libtorch's generator seeded with `cfg.seed`; the target ensemble is an
+    /// independent initialisation, not a copy (checklist item 1).
+    pub fn new(
+        cfg: Config,
+        obs_dim: usize,
+        act_dim: usize,
+        stats: (&[f64], &[f64]),
+        device: Device,
+    ) -> Result<Agent> {
+        cfg.validate("config")?;
+        if stats.0.len() != obs_dim || stats.1.len() != obs_dim {
+            return Err(Error::Usage(format!(
+                "observation statistics have {} and {} entries for {obs_dim} dimensions",
+                stats.0.len(),
+                stats.1.len()
+            )));
+        }
+        let (d, a) = (obs_dim as i64, act_dim as i64);
+        tch::manual_seed(cfg.seed as i64);
+        let vs = nn::VarStore::new(device);
+        let root = vs.root();
+        let norm = cfg.norm_input.then_some(stats);
+        let k = cfg.num_qs;
+        let q = EnsembleCritic::new(&(&root / "q"), k, d, a, cfg.width, cfg.hidden, norm);
+        let q_target =
+            EnsembleCritic::new(&(&root / "q_target"), k, d, a, cfg.width, cfg.hidden, norm);
+        let pi = TanhGaussianPolicy::new(&(&root / "pi"), d, a, cfg.width, cfg.hidden, norm);
+        let log_alpha = root.var("log_alpha", &[], Init::Const(cfg.log_alpha_init));
+        let q_params = q.params();
+        let q_target_params = q_target.params();
+        for p in &q_target_params {
+            let _ = p.shallow_clone().set_requires_grad(false);
+        }
+        let pi_params = pi.params();
+        // The normalisation buffer itself, so that a loaded checkpoint's σ is used.
+        let noise_unit = if cfg.norm_input {
+            q.norm.std.shallow_clone()
+        } else {
+            Tensor::ones([d], (Kind::Float, device))
+        };
+        Ok(Agent {
+            opt_q: Adam::new(&q_params, cfg.q_lr),
+            opt_pi: Adam::new(&pi_params, cfg.policy_lr),
+            opt_alpha: Adam::new(std::slice::from_ref(&log_alpha), cfg.alpha_lr),
+            cfg,
+            obs_dim: d,
+            act_dim: a,
+            device,
+            vs,
+            q,
+            q_target,
+            pi,
+            log_alpha,
+            q_params,
+            q_target_params,
+            pi_params,
+            step: 0,
+            noise_unit,
+        })
+    }
+
+    /// RORL's `_get_noised_obs`: one set of `n` vectors `δ_k = 2ε·σ ⊙ (U[0,1)^D − 0.5)` shared by
+    /// every state of the batch (checklist item 2), `ŝ_ik = s_i + δ_k`, state-major `[B·n, D]`.
+    fn noised(&self, x: &Tensor, eps: f64) -> Tensor {
+        let n = self.cfg.num_samples;
+        let (b, d) = (x.size()[0], x.size()[1]);
+        let u = Tensor::rand([n, d], (Kind::Float, self.device));
+        let delta = (u - 0.5) * (2.0 * eps) * &self.noise_unit;
+        (x.unsqueeze(1) + delta.unsqueeze(0)).reshape([b * n, d])
+    }
+
+    /// `x` `[B, …]` repeated `n` times per row, state-major `[B·n, …]`.
+    fn repeat_rows(x: &Tensor, n: i64) -> Tensor {
+        x.repeat_interleave_self_int(n, 0, None)
+    }
+
+    /// The LUC penalty of Eq. 8 on noisy copies, `(1−β)·u + β·γ·(1−d)·std_j Q_j(ŝ',â')`
+    /// (the mask only with `mask_terminal`), `u` the current-state std already computed on
+    /// `[B·n]` rows; returns the penalty and the mean next-state std. No gradient.
+    fn luc_penalty(&self, u: &Tensor, b: &Batch) -> (Tensor, f64) {
+        let l = self.cfg.luc.as_ref().expect("luc section");
+        tch::no_grad(|| {
+            let sn = self.noised(&b.next_obs, l.eps);
+            let an = self.pi.sample(&sn).action;
+            let un = self.q.forward(&sn, &an).std_dim(0, true, false);
+            let mean_un = un.mean(Kind::Float).double_value(&[]);
+            let un = if l.mask_terminal {
+                un * (Self::repeat_rows(&b.done, self.cfg.num_samples) * -1.0 + 1.0)
+            } else {
+                un
+            };
+            (u * (1.0 - l.beta) + un * (l.beta * self.cfg.gamma), mean_un)
+        })
+    }
+
+    /// One gradient step on `b` (RORL's `train_from_torch`, reference §1.3), in this order:
+    /// 1. actor forward on s (reparameterised); α = exp(log α) *before* this step's α update
+    ///    (checklist 7);
+    /// 2. L_π = mean[α log π(ã|s) − min_j Q_j(s,ã)] + β_P·L_Psmooth, the smoothing term the max
+    ///    over the n perturbed states of Jeffrey's divergence between the pre-tanh Gaussians,
+    ///    gradients through both branches (checklist 3–4);
+    /// 3. y = r + γ(1−d)(min_j Q̄_j(s',a') − α log π(a'|s')), a' ~ π(·|s') sampled, detached (PBRL:
+    ///    per member `Q̄_j − β_in·std_k Q̄_k`; LUC `reward-shaping`: `− λ_LUC·mean_k P`);
+    /// 4. L_TD = Σ_j mean_i (Q_j(s_i,a_i) − y_i)² (summed over members, checklist 6);
+    /// 5. L_Qsmooth = mean_i max_k mean_j ρ_τ(Q_j(ŝ_ik,a_i) − Q_j(s_i,a_i)), Q(s,a) not detached;
+    /// 6. L_OOD = mean (Q_j(ŝ,â) − sg[Q_j(ŝ,â) − β_ood·u])², â ~ π(·|ŝ) without gradient, u the
+    ///    unbiased std over members (checklist 5), or LUC's penalty in the `ood-target` slot;
+    ///    β_ood decays per step (checklist 8);
+    /// 7. L_Q = L_TD + β_Q·L_Qsmooth + w_ood·L_OOD;
+    /// 8. α step, actor step, critic step (each from the pre-step parameters; the actor loss's
+    ///    gradient into Q is never formed), then the soft target update.
+    ///
+    /// A loss that is not finite stops the step before any parameter changes, naming the loss and
+    /// the step.
+    // `x = x + y` on purpose: tch's `+=` is an in-place add, which would write through the shallow
+    // clones into the tensors the metrics read and into the autograd graph.
+    #[allow(clippy::assign_op_pattern)]
+    pub fn update(&mut self, b: &Batch) -> Result<Losses> {
+        let t = self.step;
+        tch::manual_seed(step_seed(self.cfg.seed, t) as i64);
+        let c = self.cfg.clone();
+        let n = c.num_samples;
+        let bsz = b.obs.size()[0];
+        let mut out = Losses {
+            step: t,
+            ..Default::default()
+        };
+        if c.algo == Algo::Bc {
+            let loss = (self.pi.deterministic(&b.obs) - &b.act)
+                .square()
+                .mean(Kind::Float);
+            out.policy_loss = loss.double_value(&[]);
+            self.check(&out)?;
+            let g = Tensor::run_backward(&[&loss], &self.pi_params, false, false);
+            self.opt_pi.step(&self.pi_params, &g);
+            self.step += 1;
+            return Ok(out);
+        }
+        let alpha = self.log_alpha.exp().detach();
+        let ps = self.pi.sample(&b.obs);
+        let alpha_loss = c.auto_alpha.then(|| {
+            -(&self.log_alpha * (ps.log_prob.detach() + c.target_entropy(self.act_dim)))
+                .mean(Kind::Float)
+        });
+        let q_pi = self.q.forward(&b.obs, &ps.action).amin(0, false);
+        let mut policy_loss = (&alpha * &ps.log_prob - q_pi).mean(Kind::Float);
+        let mut policy_smooth = None;
+        if c.policy_smooth_reg > 0.0 && c.policy_smooth_eps > 0.0 {
+            let sh = self.noised(&b.obs, c.policy_smooth_eps);
+            let (mh, lh) = self.pi.trunk(&sh);
+            let a = self.act_dim;
+            let (mh, lh) = (mh.view([bsz, n, a]), lh.view([bsz, n, a]));
+            let (mu, ls) = (ps.mean.unsqueeze(1), ps.log_std.unsqueeze(1));
+            // KL(p‖q) + KL(q‖p) per dimension = (r − 1)²/(2r) + Δ²/2·(1/σp² + 1/σq²) with
+            // r = σp²/σq², i.e. 2·sinh²(log σp − log σq) + …: the same value as the sum of two
+            // `kl_divergence(Normal, Normal)`, without their cancellation at p ≈ q.
+            let d2 = (&mu - &mh).square();
+            let jeffrey = ((&ls - &lh).sinh().square() * 2.0
+                + d2 * ((&ls * -2.0).exp() + (&lh * -2.0).exp()) * 0.5)
+                .sum_dim_intlist(-1, false, Kind::Float);
+            let l = jeffrey.amax(1, false).mean(Kind::Float);
+            policy_loss = policy_loss + &l * c.policy_smooth_reg;
+            policy_smooth = Some(l);
+        }
+
+        // The TD target, detached.
+        let pbrl = c.pbrl.clone();
+        let mut luc_next_u = 0.0;
+        let y = tch::no_grad(|| {
+            let nx = self.pi.sample(&b.next_obs);
+            let qt = self.q_target.forward(&b.next_obs, &nx.action);
+            let not_done = &b.done * -1.0 + 1.0;
+            let entropy = |v: Tensor| {
+                if c.deterministic_backup {
+                    v
+                } else {
+                    v - &alpha * &nx.log_prob
+                }
+            };
+            let mut y = match &pbrl {
+                Some(p) => {
+                    let lcb = &qt - qt.std_dim(0, true, true) * p.beta_in;
+                    (entropy(lcb) * c.gamma * &not_done + &b.rew).shallow_clone()
+                }
+                None => (entropy(qt.amin(0, false)) * c.gamma * &not_done + &b.rew).unsqueeze(0),
+            };
+            if let Some(l) = &c.luc
+                && l.slot == LucSlot::RewardShaping
+                && l.weight > 0.0
+            {
+                let sh = self.noised(&b.obs, l.eps);
+                let ah = self.pi.sample(&sh).action;
+                let u = self.q.forward(&sh, &ah).std_dim(0, true, false);
+                let (p, m) = self.luc_penalty(&u, b);
+                luc_next_u = m;
+                out.ood_u = p.mean(Kind::Float).double_value(&[]);
+                y = y - p
+                    .view([bsz, n])
+                    .mean_dim(1, false, Kind::Float)
+                    .unsqueeze(0)
+                    * l.weight;
+            }
+            y
+        });
+        let q_sa = self.q.forward(&b.obs, &b.act);
+        let td = (&q_sa - &y)
+            .square()
+            .mean_dim(1, false, Kind::Float)
+            .sum(Kind::Float);
+        let mut q_loss = td.shallow_clone();
+        let mut q_smooth = None;
+        if c.q_smooth_reg > 0.0 && c.q_smooth_eps > 0.0 {
+            let sh = self.noised(&b.obs, c.q_smooth_eps);
+            let ar = Self::repeat_rows(&b.act, n);
+            let qh = self.q.forward(&sh, &ar).view([c.num_qs, bsz, n]);
+            let delta = qh - q_sa.unsqueeze(2);
+            let rho = delta.relu().square() * (1.0 - c.q_smooth_tau)
+                + (-&delta).relu().square() * c.q_smooth_tau;
+            let l = rho
+                .mean_dim(0, false, Kind::Float)
+                .amax(1, false)
+                .mean(Kind::Float);
+            q_loss = q_loss + &l * c.q_smooth_reg;
+            q_smooth = Some(l);
+        }
+        let beta_ood = c.beta_ood(t);
+        out.beta_ood = beta_ood;
+        let mut ood = None;
+        if let Some(p) = &pbrl {
+            // PBRL's OOD pseudo-targets at the states the actions were drawn for (§1.6).
+            let m = p.num_ood_actions;
+            let term = |s: &Tensor, beta: f64| {
+                let sr = Self::repeat_rows(s, m);
+                let ar = tch::no_grad(|| self.pi.sample(&sr).action);
+                let qo = self.q.forward(&sr, &ar);
+                let target =
+                    tch::no_grad(|| (&qo - qo.std_dim(0, true, true) * beta).clamp_min(0.0));
+                (qo - target)
+                    .square()
+                    .mean_dim(1, false, Kind::Float)
+                    .sum(Kind::Float)
+            };
+            let l = term(&b.obs, beta_ood) + term(&b.next_obs, p.beta_next);
+            q_loss = q_loss + &l;
+            ood = Some(l);
+        } else if c.q_ood_reg > 0.0 && beta_ood > 0.0 {
+            let so = self.noised(&b.obs, c.q_ood_eps);
+            let ao = tch::no_grad(|| self.pi.sample(&so).action);
+            let qo = self.q.forward(&so, &ao);
+            let mut u = qo.detach().std_dim(0, true, false);
+            if let Some(l) = &c.luc
+                && l.slot == LucSlot::OodTarget
+                && l.beta > 0.0
+            {
+                let (p, m) = self.luc_penalty(&u, b);
+                u = p;
+                luc_next_u = m;
+            }
+            out.ood_u = u.mean(Kind::Float).double_value(&[]);
+            let target = (&qo - &u * beta_ood).detach();
+            let l = (qo - target).square().mean(Kind::Float);
+            q_loss = q_loss + &l * c.q_ood_reg;
+            ood = Some(l);
+        }
+        out.luc_next_u = luc_next_u;
+
+        // Every value in one transfer, checked before anything changes.
+        let zero = Tensor::zeros([], (Kind::Float, self.device));
+        let pick = |x: &Option<Tensor>| x.as_ref().map_or(zero.shallow_clone(), |t| t.detach());
+        let vals = Vec::<f64>::try_from(
+            Tensor::stack(
+                &[
+                    q_loss.detach(),
+                    td.detach(),
+                    pick(&q_smooth),
+                    pick(&ood),
+                    policy_loss.detach(),
+                    pick(&policy_smooth),
+                    pick(&alpha_loss),
+                    alpha.shallow_clone(),
+                    q_sa.detach().mean(Kind::Float),
+                ],
+                0,
+            )
+            .to_kind(Kind::Double)
+            .to_device(Device::Cpu),
+        )
+        .map_err(|e| Error::Unsupported(format!("reading the losses: {e}")))?;
+        out.q_loss = vals[0];
+        out.td = vals[1];
+        out.q_smooth = vals[2];
+        out.ood = vals[3];
+        out.policy_loss = vals[4];
+        out.policy_smooth = vals[5];
+        out.alpha_loss = vals[6];
+        out.alpha = vals[7];
+        out.q_data = vals[8];
+        self.check(&out)?;
+
+        if let Some(al) = &alpha_loss {
+            let g =
+                Tensor::run_backward(&[al], std::slice::from_ref(&self.log_alpha), false, false);
+            self.opt_alpha
+                .step(std::slice::from_ref(&self.log_alpha), &g);
+        }
+        let g = Tensor::run_backward(&[&policy_loss], &self.pi_params, false, false);
+        self.opt_pi.step(&self.pi_params, &g);
+        let g = Tensor::run_backward(&[&q_loss], &self.q_params, false, false);
+        self.opt_q.step(&self.q_params, &g);
+        tch::no_grad(|| {
+            for (tp, p) in self.q_target_params.iter().zip(&self.q_params) {
+                let mut tp = tp.shallow_clone();
+                let _ = tp.g_mul_scalar_(1.0 - c.tau);
+                let _ = tp.g_add_(&(p * c.tau));
+            }
+        });
+        self.step += 1;
+        Ok(out)
+    }
+
+    fn check(&self, l: &Losses) -> Result<()> {
+        for (name, v) in l.named() {
+            if !v.is_finite() {
+                return Err(Error::Unsupported(format!(
+                    "step {}: the loss `{name}` is {v}; the run stops here (its last checkpoint \
+                     is intact)",
+                    l.step
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// The evaluation actions `tanh(mean(s))` for `obs` `[B, D]` (no gradient).
+    pub fn act(&self, obs: &Tensor) -> Tensor {
+        tch::no_grad(|| self.pi.deterministic(obs))
+    }
+
+    /// Every tensor of the agent by name: the networks' variables (`q.*`, `q_target.*`, `pi.*`,
+    /// `log_alpha`, the normalisation buffers) and the optimisers' moments (`opt.{q,pi,alpha}.{m,v}.i`).
+    pub fn named_tensors(&self) -> Vec<(String, Tensor)> {
+        let mut v: Vec<(String, Tensor)> = self.vs.variables().into_iter().collect();
+        v.sort_by(|a, b| a.0.cmp(&b.0));
+        for (name, opt) in [
+            ("q", &self.opt_q),
+            ("pi", &self.opt_pi),
+            ("alpha", &self.opt_alpha),
+        ] {
+            for (i, (m, s)) in opt.m.iter().zip(&opt.v).enumerate() {
+                v.push((format!("opt.{name}.m.{i}"), m.shallow_clone()));
+                v.push((format!("opt.{name}.v.{i}"), s.shallow_clone()));
+            }
+        }
+        v
+    }
+
+    /// Copies saved tensors into the agent (every name must be present with its shape); `file`
+    /// names the checkpoint in errors.
+    pub fn load_tensors(&mut self, saved: &[(String, Tensor)], file: &str) -> Result<()> {
+        let map: std::collections::HashMap<&str, &Tensor> =
+            saved.iter().map(|(n, t)| (n.as_str(), t)).collect();
+        let mine = self.named_tensors();
+        for (name, t) in &mine {
+            let s = map
+                .get(name.as_str())
+                .ok_or_else(|| Error::invalid(file, name.clone(), "missing from the checkpoint"))?;
+            if s.size() != t.size() {
+                return Err(Error::invalid(
+                    file,
+                    name.clone(),
+                    format!(
+                        "shape {:?} in the checkpoint, {:?} in this configuration",
+                        s.size(),
+                        t.size()
+                    ),
+                ));
+            }
+            tch::no_grad(|| t.shallow_clone().copy_(s));
+        }
+        if saved.len() != mine.len() {
+            let known: std::collections::HashSet<&str> =
+                mine.iter().map(|(n, _)| n.as_str()).collect();
+            if let Some((extra, _)) = saved.iter().find(|(n, _)| !known.contains(n.as_str())) {
+                return Err(Error::invalid(
+                    file,
+                    extra.clone(),
+                    "not a tensor of this configuration's agent",
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    use crate::deep::tests::torch_rng_lock as lock;
+
+    fn small(algo: Algo) -> Config {
+        let mut c = Config::preset(algo, "hopper", "medium", "cpu-small", 7).unwrap();
+        c.num_qs = 3;
+        c.width = 16;
+        c.num_samples = 3;
+        c.batch_size = 8;
+        c
+    }
+
+    fn batch(seed: i64, d: i64, a: i64, b: i64) -> Batch {
+        tch::manual_seed(seed);
+        let f = (Kind::Float, Device::Cpu);
+        let done = Tensor::from_slice(&[0f32, 0., 1., 0., 0., 0., 0., 1.]).narrow(0, 0, b);
+        Batch {
+            obs: Tensor::randn([b, d], f),
+            act: Tensor::rand([b, a], f) * 1.8 - 0.9,
+            rew: Tensor::randn([b], f),
+            next_obs: Tensor::randn([b, d], f),
+            done,
+        }
+    }
+
+    fn agent(c: Config) -> Agent {
+        let (m, s) = (vec![0.1; 11], vec![1.5; 11]);
+        Agent::new(c, 11, 3, (&m, &s), Device::Cpu).unwrap()
+    }
+
+    fn train(c: Config, steps: u64) -> (Agent, Vec<Losses>) {
+        let mut ag = agent(c);
+        let mut ls = Vec::new();
+        for t in 0..steps {
+            let b = batch(100 + t as i64, 11, 3, 8);
+            ls.push(ag.update(&b).unwrap());
+        }
+        (ag, ls)
+    }
+
+    fn same_params(a: &Agent, b: &Agent) -> bool {
+        a.named_tensors()
+            .iter()
+            .zip(b.named_tensors())
+            .all(|((n1, x), (n2, y))| n1 == &n2 && x.equal(&y))
+    }
+
+    #[test]
+    fn luc_with_its_term_off_is_rorl_exactly() {
+        let _g = lock();
+        let (rorl, lr) = train(small(Algo::Rorl), 6);
+        assert!(
+            lr.iter().all(|l| l.ood > 0.0 && l.policy_smooth > 0.0),
+            "{lr:?}"
+        );
+        for slot in [LucSlot::OodTarget, LucSlot::RewardShaping] {
+            let mut c = small(Algo::Luc);
+            let l = c.luc.as_mut().unwrap();
+            l.slot = slot;
+            // Off: β = 0 in the OOD slot, λ_LUC = 0 in the reward-shaping slot.
+            match slot {
+                LucSlot::OodTarget => l.beta = 0.0,
+                LucSlot::RewardShaping => l.weight = 0.0,
+            }
+            let (off, lo) = train(c.clone(), 6);
+            assert!(same_params(&rorl, &off), "{slot:?} off differs from RORL");
+            assert_eq!(lo, lr);
+            // On, it changes the run.
+            let l = c.luc.as_mut().unwrap();
+            (l.beta, l.weight) = (0.5, 0.1);
+            let (on, lon) = train(c, 6);
+            assert!(!same_params(&rorl, &on), "{slot:?} on equals RORL");
+            assert!(lon.iter().all(|l| l.luc_next_u > 0.0));
+        }
+    }
+
+    #[test]
+    fn the_same_seed_gives_the_same_run_and_another_seed_another() {
+        let _g = lock();
+        let (a, _) = train(small(Algo::Luc), 3);
+        let (b, _) = train(small(Algo::Luc), 3);
+        assert!(same_params(&a, &b));
+        let mut c = small(Algo::Luc);
+        c.seed = 8;
+        let (d, _) = train(c, 3);
+        assert!(!same_params(&a, &d));
+    }
+
+    /// The first step's losses against the formulas computed here from the same draws.
+    #[test]
+    fn first_step_losses_match_the_formulas() {
+        let _g = lock();
+        let mut c = small(Algo::SacN);
+        c.auto_alpha = true;
+        let mut ag = agent(c.clone());
+        let b = batch(5, 11, 3, 8);
+        // Recompute with the generator in the state update() will put it in.
+        tch::manual_seed(step_seed(c.seed, 0) as i64);
+        let ps = ag.pi.sample(&b.obs);
+        let q_pi = ag.q.forward(&b.obs, &ps.action).amin(0, false);
+        let pl = (ps.log_prob.shallow_clone() - q_pi)
+            .mean(Kind::Float)
+            .double_value(&[]);
+        let nx = ag.pi.sample(&b.next_obs);
+        let qt = ag.q_target.forward(&b.next_obs, &nx.action).amin(0, false);
+        let y = &b.rew + (qt - &nx.log_prob) * 0.99 * (&b.done * -1.0 + 1.0);
+        let qsa = ag.q.forward(&b.obs, &b.act);
+        let mut td = 0.0;
+        for j in 0..c.num_qs {
+            td += (qsa.get(j) - &y)
+                .square()
+                .mean(Kind::Float)
+                .double_value(&[]);
+        }
+        let l = ag.update(&b).unwrap();
+        assert!(
+            (l.policy_loss - pl).abs() < 1e-4,
+            "{} vs {pl}",
+            l.policy_loss
+        );
+        assert!(
+            (l.td - td).abs() < 1e-4 * td.abs().max(1.0),
+            "{} vs {td}",
+            l.td
+        );
+        // log α = 0 at the start, so the α loss is 0.
+        assert_eq!(l.alpha_loss, 0.0);
+        assert_eq!(l.alpha, 1.0);
+        // After one α step with lr 3e-4, log α moved by ±lr (Adam's first step is sign·lr).
+        let la = ag.log_alpha.double_value(&[]);
+        assert!((la.abs() - 3e-4).abs() < 1e-6, "{la}");
+    }
+
+    #[test]
+    fn adam_matches_pytorch_on_a_quadratic() {
+        // torch.optim.Adam([p], lr=0.1) on f(p) = p², p0 = 1, three steps: PyTorch 2.11 gives
+        // 0.7015863060951233 (`.native/venv/bin/python`, the snippet in BENCHMARKS.md's notes).
+        let p = Tensor::from_slice(&[1.0f32]).set_requires_grad(true);
+        let mut opt = Adam::new(std::slice::from_ref(&p), 0.1);
+        for _ in 0..3 {
+            let g = Tensor::run_backward(&[&p.square().sum(Kind::Float)], &[&p], false, false);
+            opt.step(std::slice::from_ref(&p), &g);
+        }
+        let v = p.double_value(&[0]);
+        assert!((v - 0.7015863060951233).abs() < 1e-6, "{v}");
+    }
+
+    #[test]
+    fn pbrl_and_bc_run_and_a_nan_stops_with_the_loss_named() {
+        let _g = lock();
+        let (_, l) = train(small(Algo::Pbrl), 3);
+        assert!(l.iter().all(|l| l.ood > 0.0 && l.policy_smooth == 0.0));
+        assert_eq!(l[0].beta_ood, 5.0);
+        let (_, l) = train(small(Algo::Bc), 3);
+        assert!(l.iter().all(|l| l.td == 0.0 && l.policy_loss > 0.0));
+        let mut ag = agent(small(Algo::Rorl));
+        let mut b = batch(1, 11, 3, 8);
+        b.rew = Tensor::from_slice(&[f32::NAN; 8]);
+        let before = ag.named_tensors();
+        let e = ag.update(&b).unwrap_err().to_string();
+        assert!(e.contains("step 0") && e.contains("`q_loss`"), "{e}");
+        // Nothing changed.
+        assert!(
+            before
+                .iter()
+                .zip(ag.named_tensors())
+                .all(|((_, x), (_, y))| x.equal(&y))
+        );
+    }
+}

@@ -1,0 +1,270 @@
+//! [features `sim`, `deep`] `luc train` / `luc eval` end to end on a tiny generated dataset: the
+//! smoke test of the offline agent (a few hundred updates of every algorithm), `--resume` after a
+//! real SIGKILL reproducing the uninterrupted run byte for byte, a diverging run stopped with the
+//! step and the loss named, and the errors of bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn luc(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_luc"))
+        .args(args)
+        .output()
+        .expect("luc runs")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// A 3000-row random hopper dataset, once per test binary.
+fn dataset(dir: &Path) -> PathBuf {
+    let f = dir.join("hopper-random.hdf5");
+    let o = luc(&[
+        "dataset",
+        "collect",
+        "--env",
+        "hopper",
+        "--kind",
+        "random",
+        "--size",
+        "3000",
+        "--seed",
+        "3",
+        "-o",
+        f.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    f
+}
+
+/// A small configuration of `algo` (cpu-small shrunk further), written to `dir/ALGO.json`.
+fn config(dir: &Path, algo: &str, steps: u64, edit: impl Fn(&mut serde_json::Value)) -> PathBuf {
+    let o = luc(&[
+        "train",
+        "--env",
+        "hopper",
+        "--dataset",
+        "random",
+        "--kind",
+        "random",
+        "--algo",
+        algo,
+        "--preset",
+        "cpu-small",
+        "--print-config",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let mut v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    v["steps"] = steps.into();
+    v["num_qs"] = 3.into();
+    v["width"] = 32.into();
+    v["num_samples"] = 2.into();
+    v["batch_size"] = 64.into();
+    v["log_every"] = 50.into();
+    v["checkpoint_every"] = 100.into();
+    v["eval_every"] = 200.into();
+    v["eval_episodes"] = 2.into();
+    edit(&mut v);
+    let f = dir.join(format!("{algo}.json"));
+    std::fs::write(&f, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+    f
+}
+
+fn train(cfg: &Path, data: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "train",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--dataset",
+        data.to_str().unwrap(),
+        "--threads",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    luc(&args)
+}
+
+/// The metrics without the timing field.
+fn metrics(out: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(out.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+            v.as_object_mut().unwrap().remove("updates_per_s");
+            v
+        })
+        .collect()
+}
+
+#[test]
+fn every_algorithm_trains_evaluates_and_reloads() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dataset(dir.path());
+    for algo in ["luc", "rorl", "sac-n", "pbrl", "bc"] {
+        let cfg = config(dir.path(), algo, 200, |_| {});
+        let out = dir.path().join(format!("run-{algo}"));
+        let o = train(&cfg, &data, &out, &[]);
+        assert!(o.status.success(), "{algo}: {}", text(&o));
+        let m = metrics(&out);
+        let train_lines: Vec<_> = m.iter().filter(|v| v["kind"] == "train").collect();
+        assert_eq!(train_lines.len(), 4, "{algo}");
+        for v in &train_lines {
+            assert!(
+                v["policy_loss"].as_f64().unwrap().is_finite(),
+                "{algo}: {v}"
+            );
+        }
+        if algo != "bc" {
+            assert!(train_lines[0]["td"].as_f64().unwrap() > 0.0, "{algo}");
+        }
+        if algo == "luc" {
+            assert!(train_lines[0]["luc_next_u"].as_f64().unwrap() > 0.0);
+        }
+        let ev: Vec<_> = m.iter().filter(|v| v["kind"] == "eval").collect();
+        assert_eq!(ev.len(), 1, "{algo}");
+        assert_eq!(ev[0]["returns"].as_array().unwrap().len(), 2);
+        // luc eval reloads the checkpoint and reports the config it was trained with.
+        let ck = out.join("checkpoint.safetensors");
+        let o = luc(&[
+            "eval",
+            ck.to_str().unwrap(),
+            "--episodes",
+            "2",
+            "--format",
+            "json",
+        ]);
+        assert!(o.status.success(), "{algo}: {}", text(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(v["step"], 200);
+        assert_eq!(v["config"]["algo"], algo);
+        assert_eq!(v["evaluation"]["returns"].as_array().unwrap().len(), 2);
+    }
+}
+
+#[test]
+fn a_killed_run_resumes_to_the_uninterrupted_result() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dataset(dir.path());
+    let cfg = config(dir.path(), "luc", 1500, |_| {});
+    let whole = dir.path().join("whole");
+    let o = train(&cfg, &data, &whole, &[]);
+    assert!(o.status.success(), "{}", text(&o));
+
+    let cut = dir.path().join("cut");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_luc"))
+        .args([
+            "train",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--dataset",
+            data.to_str().unwrap(),
+            "--threads",
+            "1",
+            "--out",
+            cut.to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let ck = cut.join("checkpoint.safetensors");
+    let t0 = std::time::Instant::now();
+    while !ck.exists() && t0.elapsed().as_secs() < 120 {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap(); // SIGKILL
+    let status = child.wait().unwrap();
+    assert!(
+        !status.success(),
+        "the run finished before it could be killed"
+    );
+    let o = train(&cfg, &data, &cut, &["--resume"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("resumed from"), "{}", text(&o));
+    let a = std::fs::read(whole.join("checkpoint.safetensors")).unwrap();
+    let b = std::fs::read(&ck).unwrap();
+    assert!(
+        a == b,
+        "the resumed run's checkpoint differs from the uninterrupted run's"
+    );
+    assert_eq!(metrics(&whole), metrics(&cut));
+
+    // A second run into the same directory without --resume is refused; nothing is lost.
+    let o = train(&cfg, &data, &cut, &[]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).contains("already holds a run"), "{}", text(&o));
+    assert_eq!(std::fs::read(&ck).unwrap(), b);
+}
+
+#[test]
+fn a_diverging_run_stops_naming_the_step_and_the_loss() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dataset(dir.path());
+    let cfg = config(dir.path(), "sac-n", 300, |v| {
+        v["q_lr"] = 1e30.into();
+    });
+    let out = dir.path().join("nan");
+    let o = train(&cfg, &data, &out, &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let t = text(&o);
+    assert!(t.contains("step ") && t.contains("the loss `"), "{t}");
+}
+
+#[test]
+fn bad_input_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dataset(dir.path());
+    let d = data.to_str().unwrap();
+    let out_dir = dir.path().join("never");
+    let out = out_dir.to_str().unwrap();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (
+            vec!["train", "--env", "ant", "--dataset", d, "--kind", "medium"],
+            "--env ant",
+        ),
+        (
+            vec!["train", "--env", "hopper", "--dataset", d, "--algo", "td3"],
+            "--algo td3",
+        ),
+        (
+            vec!["train", "--env", "hopper", "--dataset", "/nonexistent.hdf5"],
+            "no such file",
+        ),
+        (
+            vec!["train", "--env", "walker2d", "--dataset", d, "--out", out],
+            "observations",
+        ),
+        (
+            vec![
+                "train",
+                "--env",
+                "hopper",
+                "--dataset",
+                d,
+                "--device",
+                "cuda:7",
+            ],
+            "--device cuda:7",
+        ),
+        (vec!["eval", d], "not a safetensors file"),
+    ];
+    for (args, want) in cases {
+        let o = luc(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", text(&o));
+        assert!(text(&o).contains(want), "{args:?}: {}", text(&o));
+    }
+    let cfg = config(dir.path(), "luc", 10, |v| {
+        v["luc"]["beta"] = 1.5.into();
+    });
+    let o = train(&cfg, &data, &dir.path().join("x"), &[]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).contains("luc.beta"), "{}", text(&o));
+}
