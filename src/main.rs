@@ -245,6 +245,11 @@ enum Command {
         #[arg(long, value_enum, default_value = "md")]
         format: Format,
     },
+    /// Online SAC for behaviour policies (needs `--features sim,deep`).
+    Sac {
+        #[command(subcommand)]
+        command: SacCommand,
+    },
     /// The deep agent's libtorch (needs a build with `--features deep`).
     Deep {
         #[command(subcommand)]
@@ -289,9 +294,14 @@ enum DatasetCommand {
         #[arg(long, value_enum, default_value = "md")]
         format: Format,
     },
-    /// Collect a D4RL-style dataset from our environment (needs `--features sim`): rows of
-    /// (observation, action, reward, terminal, timeout, next observation, qpos, qvel) as D4RL's
-    /// generator writes them, written atomically as HDF5. Only `--kind random` exists so far.
+    /// Collect a D4RL-style dataset from our environment (needs `--features sim`; the
+    /// policy-generated kinds `--features sim,deep`): rows of (observation, action, reward,
+    /// terminal, timeout, next observation, qpos, qvel) as D4RL's generator writes them, written
+    /// atomically as HDF5. `random`: uniform actions. `medium`, `expert`: stochastic actions of a
+    /// behaviour policy (default `fixtures/policies/ENV-KIND.safetensors`). `medium-expert`: the
+    /// medium rows cut at their last complete episode, then the expert's (SIZE rows each).
+    /// `medium-replay`: re-runs the medium policy's SAC run and takes its replay buffer (SIZE is
+    /// ignored). `mixture`: RANDOMNESS·SIZE random rows after the rest from the expert.
     Collect {
         #[arg(long)]
         env: String,
@@ -302,6 +312,15 @@ enum DatasetCommand {
         size: usize,
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// The behaviour policy (medium, expert, medium-replay: the medium policy).
+        #[arg(long)]
+        policy: Option<PathBuf>,
+        /// The expert policy of medium-expert and mixture.
+        #[arg(long)]
+        expert_policy: Option<PathBuf>,
+        /// The random fraction of a mixture (the paper's 0.1 … 0.9).
+        #[arg(long)]
+        randomness: Option<f64>,
         #[arg(long, short)]
         output: PathBuf,
     },
@@ -314,6 +333,7 @@ enum DatasetKindArg {
     MediumReplay,
     Expert,
     MediumExpert,
+    Mixture,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -416,6 +436,36 @@ enum ExperimentCommand {
 }
 
 #[derive(Subcommand)]
+enum SacCommand {
+    /// Train online SAC (K = 2, 2 × 256, one update per step) and write: evaluation snapshots of
+    /// the actor (`OUT/snapshots/`), `OUT/ENV-expert.safetensors` (the best) and
+    /// `OUT/ENV-medium.safetensors` (closest to a third of the best return), `OUT/metrics.jsonl`
+    /// and the replay buffer `OUT/replay.hdf5` (D4RL layout).
+    Train {
+        #[arg(long)]
+        env: String,
+        /// Environment steps.
+        #[arg(long, default_value_t = 300_000)]
+        steps: u64,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Uniformly random actions for this many first steps.
+        #[arg(long, default_value_t = 10_000)]
+        start_steps: u64,
+        #[arg(long, default_value_t = 5000)]
+        eval_every: u64,
+        #[arg(long, default_value_t = 5)]
+        eval_episodes: usize,
+        /// libtorch's intra-op threads (recorded: re-creating medium-replay uses the same).
+        #[arg(long)]
+        threads: Option<i32>,
+        /// Default `runs/sac-ENV-sSEED`.
+        #[arg(long, short)]
+        out: Option<PathBuf>,
+    },
+}
+
+#[derive(Subcommand)]
 enum DeepCommand {
     /// Print the libtorch version the binary was built against and the devices it can use.
     Info {
@@ -466,7 +516,9 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
     match cli.command {
         Command::Env { command } => env_command(command),
         Command::Deep { command } => deep_command(command),
-        c @ (Command::Train { .. } | Command::Eval { .. }) => train_command(c),
+        c @ (Command::Train { .. } | Command::Eval { .. } | Command::Sac { .. }) => {
+            train_command(c)
+        }
         Command::Experiment { command } => experiment_command(command),
         Command::Dataset {
             command: c @ DatasetCommand::Collect { .. },
@@ -840,6 +892,9 @@ fn dataset_collect(c: DatasetCommand) -> anyhow::Result<u8> {
         kind,
         size,
         seed,
+        policy,
+        expert_policy,
+        randomness,
         output,
     } = c
     else {
@@ -848,14 +903,13 @@ fn dataset_collect(c: DatasetCommand) -> anyhow::Result<u8> {
     let k = luc::sim::Kind::parse(&env).ok_or_else(|| {
         anyhow::anyhow!("--env: unknown environment `{env}` (halfcheetah, hopper, walker2d)")
     })?;
-    let kind = match kind {
-        DatasetKindArg::Random => DatasetKind::Random,
-        DatasetKindArg::Medium => DatasetKind::Medium,
-        DatasetKindArg::MediumReplay => DatasetKind::MediumReplay,
-        DatasetKindArg::Expert => DatasetKind::Expert,
-        DatasetKindArg::MediumExpert => DatasetKind::MediumExpert,
+    if randomness.is_some() && !matches!(kind, DatasetKindArg::Mixture) {
+        anyhow::bail!("--randomness is for --kind mixture only");
+    }
+    let d = match kind {
+        DatasetKindArg::Random => collect(k, DatasetKind::Random, size, seed, true)?,
+        _ => policy_collect(&env, kind, size, seed, policy, expert_policy, randomness)?,
     };
-    let d = collect(k, kind, size, seed, true)?;
     luc::data::h5::write_d4rl(&output, &d)?;
     let rets = d.episode_returns();
     eprintln!(
@@ -866,6 +920,84 @@ fn dataset_collect(c: DatasetCommand) -> anyhow::Result<u8> {
         rets.iter().sum::<f64>() / rets.len().max(1) as f64
     );
     Ok(0)
+}
+
+#[cfg(all(feature = "sim", feature = "deep"))]
+fn policy_collect(
+    env: &str,
+    kind: DatasetKindArg,
+    size: usize,
+    seed: u64,
+    policy: Option<PathBuf>,
+    expert_policy: Option<PathBuf>,
+    randomness: Option<f64>,
+) -> anyhow::Result<luc::data::D4rlArrays> {
+    use luc::deep::behaviour::{self, BehaviourPolicy};
+    let default = |k: &str| PathBuf::from(format!("fixtures/policies/{env}-{k}.safetensors"));
+    let load = |p: PathBuf, role: &str| -> anyhow::Result<BehaviourPolicy> {
+        if !p.exists() {
+            anyhow::bail!(
+                "the {role} policy {} does not exist (train one with `luc sac train --env {env}`, \
+                 or pass its file)",
+                p.display()
+            );
+        }
+        let b = BehaviourPolicy::load(&p, tch::Device::Cpu)?;
+        if b.meta.env != env {
+            anyhow::bail!("{}: a policy for {}, not {env}", p.display(), b.meta.env);
+        }
+        Ok(b)
+    };
+    if size == 0 {
+        anyhow::bail!("--size must be at least 1");
+    }
+    Ok(match kind {
+        DatasetKindArg::Medium | DatasetKindArg::Expert => {
+            let name = if matches!(kind, DatasetKindArg::Medium) {
+                "medium"
+            } else {
+                "expert"
+            };
+            let p = load(policy.unwrap_or_else(|| default(name)), name)?;
+            behaviour::collect_policy(&p, size, seed, true)?
+        }
+        DatasetKindArg::MediumExpert => {
+            let m = load(policy.unwrap_or_else(|| default("medium")), "medium")?;
+            let e = load(expert_policy.unwrap_or_else(|| default("expert")), "expert")?;
+            behaviour::collect_medium_expert(&m, &e, size, seed, true)?
+        }
+        DatasetKindArg::MediumReplay => {
+            let m = load(policy.unwrap_or_else(|| default("medium")), "medium")?;
+            behaviour::medium_replay(&m, true)?
+        }
+        DatasetKindArg::Mixture => {
+            let r =
+                randomness.ok_or_else(|| anyhow::anyhow!("--kind mixture needs --randomness"))?;
+            let e = load(
+                expert_policy
+                    .or(policy)
+                    .unwrap_or_else(|| default("expert")),
+                "expert",
+            )?;
+            behaviour::collect_mixture(&e, r, size, seed, true)?
+        }
+        DatasetKindArg::Random => unreachable!("handled by the caller"),
+    })
+}
+
+#[cfg(all(feature = "sim", not(feature = "deep")))]
+fn policy_collect(
+    _: &str,
+    _: DatasetKindArg,
+    _: usize,
+    _: u64,
+    _: Option<PathBuf>,
+    _: Option<PathBuf>,
+    _: Option<f64>,
+) -> anyhow::Result<luc::data::D4rlArrays> {
+    anyhow::bail!(
+        "policy-generated datasets need the behaviour policies' networks: build with --features sim,deep"
+    )
 }
 
 #[cfg(not(feature = "sim"))]
@@ -1319,6 +1451,56 @@ fn train_command(c: Command) -> anyhow::Result<u8> {
                     );
                 }
             }
+            Ok(0)
+        }
+        Command::Sac {
+            command:
+                SacCommand::Train {
+                    env,
+                    steps,
+                    seed,
+                    start_steps,
+                    eval_every,
+                    eval_episodes,
+                    threads,
+                    out,
+                },
+        } => {
+            use luc::deep::behaviour::{SacOptions, sac_train};
+            if let Some(n) = threads {
+                if n < 1 {
+                    anyhow::bail!("--threads {n}: must be at least 1");
+                }
+                tch::set_num_threads(n);
+            }
+            if eval_every == 0 || eval_episodes == 0 {
+                anyhow::bail!("--eval-every and --eval-episodes must be at least 1");
+            }
+            let mut o = SacOptions::new(&env, steps, seed)?;
+            o.start_steps = start_steps;
+            o.eval_every = eval_every;
+            o.eval_episodes = eval_episodes;
+            let out = out.unwrap_or_else(|| PathBuf::from(format!("runs/sac-{env}-s{seed}")));
+            let s = sac_train(&o, &out, true)?;
+            println!("| step | mean return | normalised score |");
+            println!("|---|---|---|");
+            for (st, r, n) in &s.evals {
+                let mark = if *st == s.best_step {
+                    " (expert)"
+                } else if *st == s.medium_step {
+                    " (medium)"
+                } else {
+                    ""
+                };
+                println!("| {st}{mark} | {r:.1} | {n:.1} |");
+            }
+            println!(
+                "\n{}: {steps} steps in {:.0} s; expert = step {}, medium = step {}",
+                out.display(),
+                s.seconds,
+                s.best_step,
+                s.medium_step
+            );
             Ok(0)
         }
         _ => anyhow::bail!("internal: not a train command"),

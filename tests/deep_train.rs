@@ -268,3 +268,114 @@ fn bad_input_is_named() {
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o).contains("luc.beta"), "{}", text(&o));
 }
+
+#[test]
+fn online_sac_writes_behaviour_policies_and_every_kind_is_collected() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sac");
+    let o = luc(&[
+        "sac",
+        "train",
+        "--env",
+        "hopper",
+        "--steps",
+        "1200",
+        "--start-steps",
+        "400",
+        "--eval-every",
+        "400",
+        "--eval-episodes",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("(expert)"), "{}", text(&o));
+    let medium = out.join("hopper-medium.safetensors");
+    let expert = out.join("hopper-expert.safetensors");
+    assert!(medium.exists() && expert.exists());
+    let (m, e) = (medium.to_str().unwrap(), expert.to_str().unwrap());
+    let kinds: Vec<(&str, Vec<&str>)> = vec![
+        ("medium", vec!["--policy", m]),
+        ("expert", vec!["--policy", e]),
+        ("medium-expert", vec!["--policy", m, "--expert-policy", e]),
+        ("mixture", vec!["--expert-policy", e, "--randomness", "0.5"]),
+        ("medium-replay", vec!["--policy", m]),
+    ];
+    for (kind, extra) in kinds {
+        let f = dir.path().join(format!("{kind}.hdf5"));
+        let mut args = vec![
+            "dataset",
+            "collect",
+            "--env",
+            "hopper",
+            "--kind",
+            kind,
+            "--size",
+            "600",
+            "-o",
+            f.to_str().unwrap(),
+        ];
+        args.extend(extra);
+        let o = luc(&args);
+        assert!(o.status.success(), "{kind}: {}", text(&o));
+        let o = luc(&[
+            "dataset",
+            "info",
+            f.to_str().unwrap(),
+            "--env",
+            "hopper",
+            "--format",
+            "json",
+        ]);
+        assert!(o.status.success(), "{kind}: {}", text(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        let rows = v["rows"].as_u64().unwrap();
+        match kind {
+            "medium" | "expert" => assert_eq!(rows, 600),
+            // The medium part is cut at its last complete episode.
+            "medium-expert" => assert!(rows > 600 && rows <= 1200, "{rows}"),
+            "mixture" => assert!(rows <= 600, "{rows}"),
+            // The replay up to the medium snapshot's step (400, 800 or 1200).
+            _ => assert_eq!(rows % 400, 0, "{rows}"),
+        }
+    }
+    // Collecting is deterministic in (policy, seed).
+    let a = dir.path().join("a.hdf5");
+    let b = dir.path().join("b.hdf5");
+    for f in [&a, &b] {
+        let o = luc(&[
+            "dataset",
+            "collect",
+            "--env",
+            "hopper",
+            "--kind",
+            "expert",
+            "--policy",
+            e,
+            "--size",
+            "300",
+            "--seed",
+            "9",
+            "-o",
+            f.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", text(&o));
+    }
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    // A policy for another environment is refused.
+    let o = luc(&[
+        "dataset",
+        "collect",
+        "--env",
+        "walker2d",
+        "--kind",
+        "expert",
+        "--policy",
+        e,
+        "-o",
+        a.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).contains("a policy for hopper"), "{}", text(&o));
+}

@@ -37,8 +37,9 @@ impl DatasetKind {
     }
 }
 
-/// Collects `size` rows of `kind` on environment `env`, seeded: episode `k` resets with seed
-/// `seed + k`, actions come from a ChaCha8 stream seeded by `seed`. Only `random` exists so far.
+/// Collects `size` rows of uniformly random actions (`random`) on environment `env`, seeded:
+/// episode `k` resets with seed `seed + k`, actions come from a ChaCha8 stream seeded by `seed`.
+/// The policy-generated kinds are collected by `deep::behaviour` from behaviour checkpoints.
 pub fn collect(
     env: Kind,
     kind: DatasetKind,
@@ -48,15 +49,34 @@ pub fn collect(
 ) -> Result<D4rlArrays> {
     if kind != DatasetKind::Random {
         return Err(Error::Unsupported(format!(
-            "--kind {kind:?}: policy-generated datasets need behaviour checkpoints from `luc sac \
-             train`, which is not built yet (issue 5); only `random` can be collected today"
+            "--kind {kind:?}: policy-generated datasets come from behaviour checkpoints, which \
+             need a build with --features sim,deep"
         )));
     }
+    let e = Env::new(env)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    record(e, size, seed, progress, |e, _, _| {
+        Ok(e.uniform_action(&mut rng))
+    })
+}
+
+/// Rolls `env` out for `size` rows as D4RL's generator does, asking `act(env, obs, row)` for each
+/// action: one row per step with the observation and simulator state before the step,
+/// `terminals` when the environment ends the episode, `timeouts` at the time limit, episode `k`
+/// reset with seed `seed + k`, the last episode cut at `size` rows with neither flag.
+pub fn record<F>(
+    mut e: Env,
+    size: usize,
+    seed: u64,
+    progress: bool,
+    mut act: F,
+) -> Result<D4rlArrays>
+where
+    F: FnMut(&Env, &[f64], usize) -> Result<Vec<f64>>,
+{
     if size == 0 {
         return Err(Error::Usage("--size must be at least 1".into()));
     }
-    let mut e = Env::new(env)?;
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (obs_dim, act_dim) = (e.obs_dim(), e.act_dim());
     let mut d = D4rlArrays {
         obs_dim,
@@ -81,7 +101,7 @@ pub fn collect(
         let (p, v) = e.state();
         nq = p.len();
         nv = v.len();
-        let a = e.uniform_action(&mut rng);
+        let a = act(&e, &obs, d.len())?;
         let st = e.step(&a)?;
         d.observations.extend(obs.iter().map(|&x| x as f32));
         d.actions.extend(a.iter().map(|&x| x as f32));
@@ -105,4 +125,64 @@ pub fn collect(
     d.qpos = Some((nq, qpos));
     d.qvel = Some((nv, qvel));
     Ok(d)
+}
+
+/// The rows of `d` up to its last complete episode (one that ended in a terminal or a timeout),
+/// as D4RL's `stitch_dataset.py` cuts the medium part of medium-expert.
+pub fn complete_episodes(d: &D4rlArrays) -> D4rlArrays {
+    let n = (0..d.len())
+        .rev()
+        .find(|&i| d.terminals[i] || d.timeouts[i])
+        .map_or(0, |i| i + 1);
+    slice_rows(d, 0, n)
+}
+
+/// Rows `from..to` of `d`.
+pub fn slice_rows(d: &D4rlArrays, from: usize, to: usize) -> D4rlArrays {
+    let (o, a) = (d.obs_dim, d.act_dim);
+    D4rlArrays {
+        obs_dim: o,
+        act_dim: a,
+        observations: d.observations[from * o..to * o].to_vec(),
+        actions: d.actions[from * a..to * a].to_vec(),
+        rewards: d.rewards[from..to].to_vec(),
+        terminals: d.terminals[from..to].to_vec(),
+        timeouts: d.timeouts[from..to].to_vec(),
+        next_observations: d
+            .next_observations
+            .as_ref()
+            .map(|x| x[from * o..to * o].to_vec()),
+        qpos: d
+            .qpos
+            .as_ref()
+            .map(|(w, x)| (*w, x[from * w..to * w].to_vec())),
+        qvel: d
+            .qvel
+            .as_ref()
+            .map(|(w, x)| (*w, x[from * w..to * w].to_vec())),
+    }
+}
+
+/// `a` followed by `b` (the same widths; optional arrays kept only when both have them).
+pub fn concat(a: &D4rlArrays, b: &D4rlArrays) -> D4rlArrays {
+    let cat = |x: &[f32], y: &[f32]| [x, y].concat();
+    let both = |x: &Option<(usize, Vec<f64>)>, y: &Option<(usize, Vec<f64>)>| match (x, y) {
+        (Some((w, x)), Some((_, y))) => Some((*w, [&x[..], &y[..]].concat())),
+        _ => None,
+    };
+    D4rlArrays {
+        obs_dim: a.obs_dim,
+        act_dim: a.act_dim,
+        observations: cat(&a.observations, &b.observations),
+        actions: cat(&a.actions, &b.actions),
+        rewards: cat(&a.rewards, &b.rewards),
+        terminals: [&a.terminals[..], &b.terminals[..]].concat(),
+        timeouts: [&a.timeouts[..], &b.timeouts[..]].concat(),
+        next_observations: match (&a.next_observations, &b.next_observations) {
+            (Some(x), Some(y)) => Some(cat(x, y)),
+            _ => None,
+        },
+        qpos: both(&a.qpos, &b.qpos),
+        qvel: both(&a.qvel, &b.qvel),
+    }
 }

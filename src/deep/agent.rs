@@ -516,42 +516,43 @@ impl Agent {
         v
     }
 
-    /// Copies saved tensors into the agent (every name must be present with its shape); `file`
-    /// names the checkpoint in errors.
+    /// Copies saved tensors into the agent (see [`copy_named`]).
     pub fn load_tensors(&mut self, saved: &[(String, Tensor)], file: &str) -> Result<()> {
-        let map: std::collections::HashMap<&str, &Tensor> =
-            saved.iter().map(|(n, t)| (n.as_str(), t)).collect();
-        let mine = self.named_tensors();
-        for (name, t) in &mine {
-            let s = map
-                .get(name.as_str())
-                .ok_or_else(|| Error::invalid(file, name.clone(), "missing from the checkpoint"))?;
-            if s.size() != t.size() {
-                return Err(Error::invalid(
-                    file,
-                    name.clone(),
-                    format!(
-                        "shape {:?} in the checkpoint, {:?} in this configuration",
-                        s.size(),
-                        t.size()
-                    ),
-                ));
-            }
-            tch::no_grad(|| t.shallow_clone().copy_(s));
-        }
-        if saved.len() != mine.len() {
-            let known: std::collections::HashSet<&str> =
-                mine.iter().map(|(n, _)| n.as_str()).collect();
-            if let Some((extra, _)) = saved.iter().find(|(n, _)| !known.contains(n.as_str())) {
-                return Err(Error::invalid(
-                    file,
-                    extra.clone(),
-                    "not a tensor of this configuration's agent",
-                ));
-            }
-        }
-        Ok(())
+        copy_named(&self.named_tensors(), saved, file)
     }
+}
+
+/// Copies `saved` into `mine` by name: every tensor of `mine` must be in `saved` with its shape,
+/// and `saved` may hold nothing else; `file` names the source in errors.
+pub fn copy_named(mine: &[(String, Tensor)], saved: &[(String, Tensor)], file: &str) -> Result<()> {
+    let map: std::collections::HashMap<&str, &Tensor> =
+        saved.iter().map(|(n, t)| (n.as_str(), t)).collect();
+    for (name, t) in mine {
+        let s = map
+            .get(name.as_str())
+            .ok_or_else(|| Error::invalid(file, name.clone(), "missing"))?;
+        if s.size() != t.size() {
+            return Err(Error::invalid(
+                file,
+                name.clone(),
+                format!(
+                    "shape {:?} in the file, {:?} in this configuration",
+                    s.size(),
+                    t.size()
+                ),
+            ));
+        }
+        tch::no_grad(|| t.shallow_clone().copy_(s));
+    }
+    let known: std::collections::HashSet<&str> = mine.iter().map(|(n, _)| n.as_str()).collect();
+    if let Some((extra, _)) = saved.iter().find(|(n, _)| !known.contains(n.as_str())) {
+        return Err(Error::invalid(
+            file,
+            extra.clone(),
+            "not a tensor of this configuration",
+        ));
+    }
+    Ok(())
 }
 
 #[cfg(test)]

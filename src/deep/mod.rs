@@ -8,6 +8,8 @@
 //! `scripts/native.sh torch`), and `build.rs` gives every binary an rpath to it.
 
 pub mod agent;
+#[cfg(feature = "sim")]
+pub mod behaviour;
 pub mod config;
 pub mod nets;
 pub mod train;

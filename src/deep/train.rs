@@ -218,21 +218,12 @@ fn ck_err(file: &str, msg: impl std::fmt::Display) -> Error {
     Error::invalid(file, "(checkpoint)", msg.to_string())
 }
 
-/// Writes the agent and `meta` to `path` atomically.
-pub fn save_checkpoint(agent: &Agent, dataset: &DatasetRef, path: &Path) -> Result<()> {
+/// Writes float32 `tensors` and the header entry `luc` = `header` to `path` atomically, as a
+/// safetensors file.
+pub fn write_tensors(tensors: &[(String, Tensor)], header: String, path: &Path) -> Result<()> {
     let file = path.display().to_string();
-    let meta = CheckpointMeta {
-        format: CHECKPOINT_FORMAT.into(),
-        config: agent.cfg.clone(),
-        step: agent.step,
-        obs_dim: agent.obs_dim as usize,
-        act_dim: agent.act_dim as usize,
-        adam_steps: [agent.opt_q.t, agent.opt_pi.t, agent.opt_alpha.t],
-        dataset: dataset.clone(),
-        libtorch: super::LIBTORCH_VERSION.into(),
-    };
     let mut raws = Vec::new();
-    for (name, t) in agent.named_tensors() {
+    for (name, t) in tensors {
         let t = t
             .detach()
             .to_device(Device::Cpu)
@@ -241,20 +232,20 @@ pub fn save_checkpoint(agent: &Agent, dataset: &DatasetRef, path: &Path) -> Resu
         let shape: Vec<usize> = t.size().iter().map(|&x| x as usize).collect();
         let v = Vec::<f32>::try_from(t.view(-1)).map_err(|e| ck_err(&file, e))?;
         let data = v.iter().flat_map(|x| x.to_le_bytes()).collect();
-        raws.push((name, RawF32 { shape, data }));
+        raws.push((name.as_str(), RawF32 { shape, data }));
     }
-    let header = HashMap::from([(
-        "luc".to_string(),
-        serde_json::to_string(&meta).expect("serialisable"),
-    )]);
-    let bytes =
-        safetensors::tensor::serialize(raws.iter().map(|(n, r)| (n.as_str(), r)), &Some(header))
-            .map_err(|e| ck_err(&file, format!("{e:?}")))?;
+    let header = HashMap::from([("luc".to_string(), header)]);
+    let bytes = safetensors::tensor::serialize(raws.iter().map(|(n, r)| (*n, r)), &Some(header))
+        .map_err(|e| ck_err(&file, format!("{e:?}")))?;
     crate::io::write_atomic(path, &bytes)
 }
 
-/// Reads a checkpoint's header only.
-pub fn read_meta(path: &Path) -> Result<(CheckpointMeta, Vec<u8>)> {
+/// Reads a safetensors file written by [`write_tensors`]: the `luc` header entry parsed as `T`
+/// (`what` names the expected format in errors) and, with `tensors`, every tensor on `device`.
+pub fn read_tensors<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    tensors: Option<Device>,
+) -> Result<(T, Vec<(String, Tensor)>)> {
     let file = path.display().to_string();
     let bytes = std::fs::read(path).map_err(|e| Error::Io {
         path: path.to_path_buf(),
@@ -266,50 +257,81 @@ pub fn read_meta(path: &Path) -> Result<(CheckpointMeta, Vec<u8>)> {
         .metadata()
         .as_ref()
         .and_then(|m| m.get("luc"))
-        .ok_or_else(|| ck_err(&file, "no `luc` header entry: not a luc checkpoint"))?
+        .ok_or_else(|| ck_err(&file, "no `luc` header entry: not a luc file"))?
         .clone();
     let de = &mut serde_json::Deserializer::from_str(&text);
-    let meta: CheckpointMeta = serde_path_to_error::deserialize(de).map_err(|e| Error::Parse {
+    let meta: T = serde_path_to_error::deserialize(de).map_err(|e| Error::Parse {
         file: file.clone(),
         path: format!("header.luc.{}", e.path()),
         msg: e.inner().to_string(),
     })?;
+    let mut out = Vec::new();
+    if let Some(device) = tensors {
+        let st = safetensors::SafeTensors::deserialize(&bytes)
+            .map_err(|e| ck_err(&file, format!("{e:?}")))?;
+        for (name, view) in st.tensors() {
+            if view.dtype() != safetensors::Dtype::F32 {
+                return Err(Error::invalid(&file, name, "expected float32"));
+            }
+            let v: Vec<f32> = view
+                .data()
+                .chunks_exact(4)
+                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                .collect();
+            let shape: Vec<i64> = view.shape().iter().map(|&x| x as i64).collect();
+            out.push((
+                name,
+                Tensor::from_slice(&v)
+                    .view(shape.as_slice())
+                    .to_device(device),
+            ));
+        }
+    }
+    Ok((meta, out))
+}
+
+/// Writes the agent, with its [`CheckpointMeta`], to `path` atomically.
+pub fn save_checkpoint(agent: &Agent, dataset: &DatasetRef, path: &Path) -> Result<()> {
+    let meta = CheckpointMeta {
+        format: CHECKPOINT_FORMAT.into(),
+        config: agent.cfg.clone(),
+        step: agent.step,
+        obs_dim: agent.obs_dim as usize,
+        act_dim: agent.act_dim as usize,
+        adam_steps: [agent.opt_q.t, agent.opt_pi.t, agent.opt_alpha.t],
+        dataset: dataset.clone(),
+        libtorch: super::LIBTORCH_VERSION.into(),
+    };
+    write_tensors(
+        &agent.named_tensors(),
+        serde_json::to_string(&meta).expect("serialisable"),
+        path,
+    )
+}
+
+fn check_meta(meta: &CheckpointMeta, file: &str) -> Result<()> {
     if meta.format != CHECKPOINT_FORMAT {
         return Err(Error::invalid(
-            &file,
+            file,
             "header.luc.format",
             format!("{}: expected {CHECKPOINT_FORMAT}", meta.format),
         ));
     }
-    meta.config
-        .validate(&format!("{file}: header.luc.config"))?;
-    Ok((meta, bytes))
+    meta.config.validate(&format!("{file}: header.luc.config"))
+}
+
+/// Reads a checkpoint's header only.
+pub fn read_meta(path: &Path) -> Result<CheckpointMeta> {
+    let (meta, _) = read_tensors::<CheckpointMeta>(path, None)?;
+    check_meta(&meta, &path.display().to_string())?;
+    Ok(meta)
 }
 
 /// Loads a checkpoint onto `device`: the agent (networks, optimisers, update count) and its header.
 pub fn load_checkpoint(path: &Path, device: Device) -> Result<(Agent, CheckpointMeta)> {
     let file = path.display().to_string();
-    let (meta, bytes) = read_meta(path)?;
-    let st = safetensors::SafeTensors::deserialize(&bytes)
-        .map_err(|e| ck_err(&file, format!("{e:?}")))?;
-    let mut saved = Vec::new();
-    for (name, view) in st.tensors() {
-        if view.dtype() != safetensors::Dtype::F32 {
-            return Err(Error::invalid(&file, name, "expected float32"));
-        }
-        let v: Vec<f32> = view
-            .data()
-            .chunks_exact(4)
-            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-            .collect();
-        let shape: Vec<i64> = view.shape().iter().map(|&x| x as i64).collect();
-        saved.push((
-            name,
-            Tensor::from_slice(&v)
-                .view(shape.as_slice())
-                .to_device(device),
-        ));
-    }
+    let (meta, saved) = read_tensors::<CheckpointMeta>(path, Some(device))?;
+    check_meta(&meta, &file)?;
     let (d, a) = (meta.obs_dim, meta.act_dim);
     let (m, s) = (vec![0.0; d], vec![1.0; d]);
     let mut agent = Agent::new(meta.config.clone(), d, a, (&m, &s), device)?;
@@ -473,7 +495,7 @@ pub fn train(run: &TrainRun) -> Result<TrainSummary> {
                 ck_path.display()
             )));
         }
-        Some(read_meta(&ck_path)?.0)
+        Some(read_meta(&ck_path)?)
     } else {
         if ck_path.exists() || metrics_path.exists() {
             return Err(Error::Usage(format!(
