@@ -1296,6 +1296,7 @@ fn resolve_dataset(env: &str, dataset: &str) -> anyhow::Result<PathBuf> {
 fn train_command(c: Command) -> anyhow::Result<u8> {
     use luc::deep::config::{Algo, Config};
     use luc::deep::train;
+    luc::deep::tune_allocator();
     match c {
         Command::Train {
             env,

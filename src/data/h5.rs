@@ -29,11 +29,35 @@ fn rows_cols(file: &str, key: &str, shape: &[u64]) -> Result<(usize, usize)> {
     }
 }
 
-/// Reads a D4RL-layout HDF5 file. The result is not yet validated against an environment: call
-/// [`D4rlArrays::validate`].
+/// Which optional arrays [`read_d4rl_with`] reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ReadOptions {
+    /// `next_observations`, when the file has it.
+    pub next_observations: bool,
+    /// `infos/qpos` and `infos/qvel`, when the file has them.
+    pub infos: bool,
+}
+
+impl ReadOptions {
+    /// Everything the file has.
+    pub const ALL: ReadOptions = ReadOptions {
+        next_observations: true,
+        infos: true,
+    };
+}
+
+/// Reads a D4RL-layout HDF5 file (every array it has). The result is not yet validated against
+/// an environment: call [`D4rlArrays::validate`].
 pub fn read_d4rl(path: &Path) -> Result<D4rlArrays> {
+    read_d4rl_with(path, ReadOptions::ALL)
+}
+
+/// Reads a D4RL-layout HDF5 file, the optional arrays only as `opts` asks (training needs neither
+/// the simulator states nor, under `qlearning_dataset`'s shift, the file's successors). The file
+/// is read as a stream, chunk by chunk, so that memory holds the arrays and not also the file.
+pub fn read_d4rl_with(path: &Path, opts: ReadOptions) -> Result<D4rlArrays> {
     let file = path.display().to_string();
-    let f = hdf5_pure::File::open(path).map_err(|e| h5err(&file, "(file)", e))?;
+    let f = hdf5_pure::File::open_streaming(path).map_err(|e| h5err(&file, "(file)", e))?;
     let has = |key: &str| f.dataset(key).is_ok();
     let open = |key: &str| {
         f.dataset(key)
@@ -81,7 +105,7 @@ pub fn read_d4rl(path: &Path) -> Result<D4rlArrays> {
             "expected one reward per row",
         ));
     }
-    let next_observations = if has("next_observations") {
+    let next_observations = if opts.next_observations && has("next_observations") {
         let (_, d, v) = f32s("next_observations")?;
         if d != obs_dim {
             return Err(Error::invalid(
@@ -95,7 +119,7 @@ pub fn read_d4rl(path: &Path) -> Result<D4rlArrays> {
         None
     };
     let opt = |key: &str| -> Result<Option<(usize, Vec<f64>)>> {
-        if has(key) {
+        if opts.infos && has(key) {
             let (_, d, v) = f64s(key)?;
             Ok(Some((d, v)))
         } else {

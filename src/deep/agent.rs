@@ -60,13 +60,16 @@ impl Adam {
                 if !g.defined() {
                     continue;
                 }
-                let _ = m.g_mul_scalar_(self.beta1);
-                let _ = m.g_add_(&(g * (1.0 - self.beta1)));
-                let _ = v.g_mul_scalar_(self.beta2);
-                let _ = v.g_add_(&(g * g * (1.0 - self.beta2)));
-                let denom = v.sqrt() / bc2.sqrt() + self.eps;
+                // In place, two temporaries: m ← lerp(m, g, 1−β₁), v ← lerp(v, g², 1−β₂),
+                // p ← p + m / d with d = −(√v/√(1−β₂ᵗ) + ε)·(1−β₁ᵗ)/lr.
+                let _ = m.lerp_(g, 1.0 - self.beta1);
+                let _ = v.lerp_(&g.square(), 1.0 - self.beta2);
+                let mut d = v.sqrt();
+                let _ = d.g_div_scalar_(bc2.sqrt());
+                let _ = d.g_add_scalar_(self.eps);
+                let _ = d.g_div_scalar_(-self.lr / bc1);
                 let mut p = p.shallow_clone();
-                let _ = p.g_sub_(&(&*m / denom * (self.lr / bc1)));
+                let _ = p.addcdiv_(m, &d);
             }
         });
     }
@@ -132,6 +135,34 @@ pub fn step_seed(seed: u64, t: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
+}
+
+/// Jeffrey's divergence KL(p‖q) + KL(q‖p) between diagonal Gaussians (means, log stds), summed
+/// over the last dimension. Per dimension it is (r − 1)²/(2r) + Δ²/2·(1/σp² + 1/σq²) with
+/// r = σp²/σq², i.e. 2·sinh²(log σp − log σq) + …: the value of the sum of two
+/// `kl_divergence(Normal, Normal)`, without their cancellation at p ≈ q.
+fn jeffrey(mp: &Tensor, lp: &Tensor, mq: &Tensor, lq: &Tensor) -> Tensor {
+    let d2 = (mp - mq).square();
+    ((lp - lq).sinh().square() * 2.0 + d2 * ((lp * -2.0).exp() + (lq * -2.0).exp()) * 0.5)
+        .sum_dim_intlist(-1, false, Kind::Float)
+}
+
+/// RORL's asymmetric square ρ_τ(Δ) = (1−τ)·max(Δ,0)² + τ·min(Δ,0)².
+fn rho(delta: &Tensor, tau: f64) -> Tensor {
+    delta.relu().square() * (1.0 - tau) + (-delta).relu().square() * tau
+}
+
+/// For per-state values `per` `[B, n]`, the rows (into the state-major `[B·n]` layout) where each
+/// state's maximum is attained, the state of each, and the weight `1/(number of ties)` that
+/// torch.amax's gradient gives each of them.
+fn max_rows(per: &Tensor) -> (Tensor, Tensor, Tensor) {
+    let n = per.size()[1];
+    let mask = per.eq_tensor(&per.amax(1, true));
+    let w = mask.to_kind(Kind::Float) / mask.sum_dim_intlist(1, true, Kind::Float);
+    let rows = mask.view(-1).nonzero().squeeze_dim(1);
+    let owner = rows.floor_divide_scalar(n);
+    let w = w.view(-1).index_select(0, &rows);
+    (rows, owner, w)
 }
 
 /// The agent: online and target ensembles, actor, temperature and their optimisers.
@@ -308,21 +339,34 @@ impl Agent {
         let mut policy_loss = (&alpha * &ps.log_prob - q_pi).mean(Kind::Float);
         let mut policy_smooth = None;
         if c.policy_smooth_reg > 0.0 && c.policy_smooth_eps > 0.0 {
+            // The max over the n perturbed states is found without gradient, and only the
+            // maximising rows are run again with gradient: amax's gradient is zero elsewhere
+            // (split evenly between ties, as torch.amax splits it), so this is the reference's
+            // gradient at a 1/n of the backward's cost.
             let sh = self.noised(&b.obs, c.policy_smooth_eps);
-            let (mh, lh) = self.pi.trunk(&sh);
             let a = self.act_dim;
-            let (mh, lh) = (mh.view([bsz, n, a]), lh.view([bsz, n, a]));
-            let (mu, ls) = (ps.mean.unsqueeze(1), ps.log_std.unsqueeze(1));
-            // KL(p‖q) + KL(q‖p) per dimension = (r − 1)²/(2r) + Δ²/2·(1/σp² + 1/σq²) with
-            // r = σp²/σq², i.e. 2·sinh²(log σp − log σq) + …: the same value as the sum of two
-            // `kl_divergence(Normal, Normal)`, without their cancellation at p ≈ q.
-            let d2 = (&mu - &mh).square();
-            let jeffrey = ((&ls - &lh).sinh().square() * 2.0
-                + d2 * ((&ls * -2.0).exp() + (&lh * -2.0).exp()) * 0.5)
-                .sum_dim_intlist(-1, false, Kind::Float);
-            let l = jeffrey.amax(1, false).mean(Kind::Float);
-            policy_loss = policy_loss + &l * c.policy_smooth_reg;
-            policy_smooth = Some(l);
+            let per = tch::no_grad(|| {
+                let (mh, lh) = self.pi.trunk(&sh);
+                jeffrey(
+                    &ps.mean.detach().unsqueeze(1),
+                    &ps.log_std.detach().unsqueeze(1),
+                    &mh.view([bsz, n, a]),
+                    &lh.view([bsz, n, a]),
+                )
+            });
+            let value = per.amax(1, false).mean(Kind::Float);
+            let (rows, owner, w) = max_rows(&per);
+            let (mh, lh) = self.pi.trunk(&sh.index_select(0, &rows));
+            let l = (jeffrey(
+                &ps.mean.index_select(0, &owner),
+                &ps.log_std.index_select(0, &owner),
+                &mh,
+                &lh,
+            ) * w)
+                .sum(Kind::Float)
+                / bsz as f64;
+            policy_loss = policy_loss + l * c.policy_smooth_reg;
+            policy_smooth = Some(value);
         }
 
         // The TD target, detached.
@@ -370,24 +414,31 @@ impl Agent {
             .mean_dim(1, false, Kind::Float)
             .sum(Kind::Float);
         let mut q_loss = td.shallow_clone();
+        // Q smoothing's maximising rows (found without gradient, as for policy smoothing) and
+        // RORL's OOD rows go through the critic with gradient in one forward pass.
         let mut q_smooth = None;
+        let mut smooth_rows = None;
         if c.q_smooth_reg > 0.0 && c.q_smooth_eps > 0.0 {
             let sh = self.noised(&b.obs, c.q_smooth_eps);
             let ar = Self::repeat_rows(&b.act, n);
-            let qh = self.q.forward(&sh, &ar).view([c.num_qs, bsz, n]);
-            let delta = qh - q_sa.unsqueeze(2);
-            let rho = delta.relu().square() * (1.0 - c.q_smooth_tau)
-                + (-&delta).relu().square() * c.q_smooth_tau;
-            let l = rho
-                .mean_dim(0, false, Kind::Float)
-                .amax(1, false)
-                .mean(Kind::Float);
-            q_loss = q_loss + &l * c.q_smooth_reg;
-            q_smooth = Some(l);
+            let q0 = q_sa.detach();
+            let per = tch::no_grad(|| {
+                let qh = self.q.forward(&sh, &ar).view([c.num_qs, bsz, n]);
+                rho(&(qh - q0.unsqueeze(2)), c.q_smooth_tau).mean_dim(0, false, Kind::Float)
+            });
+            q_smooth = Some(per.amax(1, false).mean(Kind::Float));
+            let (rows, owner, w) = max_rows(&per);
+            smooth_rows = Some((
+                sh.index_select(0, &rows),
+                ar.index_select(0, &rows),
+                owner,
+                w,
+            ));
         }
         let beta_ood = c.beta_ood(t);
         out.beta_ood = beta_ood;
         let mut ood = None;
+        let mut ood_rows = None;
         if let Some(p) = &pbrl {
             // PBRL's OOD pseudo-targets at the states the actions were drawn for (§1.6).
             let m = p.num_ood_actions;
@@ -408,7 +459,31 @@ impl Agent {
         } else if c.q_ood_reg > 0.0 && beta_ood > 0.0 {
             let so = self.noised(&b.obs, c.q_ood_eps);
             let ao = tch::no_grad(|| self.pi.sample(&so).action);
-            let qo = self.q.forward(&so, &ao);
+            ood_rows = Some((so, ao));
+        }
+        let (q_sel, q_ood) = match (&smooth_rows, &ood_rows) {
+            (Some((s1, a1, _, _)), Some((s2, a2))) => {
+                let m = s1.size()[0];
+                let all = self
+                    .q
+                    .forward(&Tensor::cat(&[s1, s2], 0), &Tensor::cat(&[a1, a2], 0));
+                let total = all.size()[1];
+                (Some(all.narrow(1, 0, m)), Some(all.narrow(1, m, total - m)))
+            }
+            (Some((s1, a1, _, _)), None) => (Some(self.q.forward(s1, a1)), None),
+            (None, Some((s2, a2))) => (None, Some(self.q.forward(s2, a2))),
+            (None, None) => (None, None),
+        };
+        if let (Some(qs), Some((_, _, owner, w))) = (q_sel, &smooth_rows) {
+            let per = rho(&(qs - q_sa.index_select(1, owner)), c.q_smooth_tau).mean_dim(
+                0,
+                false,
+                Kind::Float,
+            );
+            let l = (per * w).sum(Kind::Float) / bsz as f64;
+            q_loss = q_loss + l * c.q_smooth_reg;
+        }
+        if let Some(qo) = q_ood {
             let mut u = qo.detach().std_dim(0, true, false);
             if let Some(l) = &c.luc
                 && l.slot == LucSlot::OodTarget
@@ -689,6 +764,108 @@ mod tests {
         // After one α step with lr 3e-4, log α moved by ±lr (Adam's first step is sign·lr).
         let la = ag.log_alpha.double_value(&[]);
         assert!((la.abs() - 3e-4).abs() < 1e-6, "{la}");
+    }
+
+    #[test]
+    fn max_rows_splits_ties_as_amax_does() {
+        let per = Tensor::from_slice(&[1f32, 1., 0., 0., 2., 1.]).view([2, 3]);
+        let (rows, owner, w) = max_rows(&per);
+        assert_eq!(Vec::<i64>::try_from(rows).unwrap(), vec![0, 1, 4]);
+        assert_eq!(Vec::<i64>::try_from(owner).unwrap(), vec![0, 0, 1]);
+        assert_eq!(Vec::<f32>::try_from(w).unwrap(), vec![0.5, 0.5, 1.0]);
+        // amax's own gradient, for comparison.
+        let x = per.set_requires_grad(true);
+        let g = Tensor::run_backward(&[&x.amax(1, false).sum(Kind::Float)], &[&x], false, false);
+        assert_eq!(
+            Vec::<f32>::try_from(g[0].view(-1)).unwrap(),
+            vec![0.5, 0.5, 0., 0., 1., 0.]
+        );
+    }
+
+    /// The smoothing losses' gradients (max rows re-run with gradient) equal the reference's
+    /// (every perturbed row through autograd and torch.amax).
+    #[test]
+    fn smoothing_gradients_equal_the_full_backward() {
+        let _g = lock();
+        let ag = agent(small(Algo::Rorl));
+        let b = batch(11, 11, 3, 8);
+        let n = ag.cfg.num_samples;
+        let (bsz, a) = (8, 3);
+        let grads = |l: &Tensor, ps: &[Tensor]| Tensor::run_backward(&[l], ps, false, false);
+        // Equal up to float rounding, relative to the largest gradient entry.
+        let close = |x: &[Tensor], y: &[Tensor]| {
+            let s = y
+                .iter()
+                .map(|v| v.abs().max().double_value(&[]))
+                .fold(0.0, f64::max);
+            assert!(s > 0.0);
+            for (u, v) in x.iter().zip(y) {
+                let d = (u - v).abs().max().double_value(&[]);
+                assert!(d <= 1e-4 * s, "{d} vs scale {s}");
+            }
+        };
+        // Q smoothing.
+        let sh = ag.noised(&b.obs, 0.3);
+        let ar = Agent::repeat_rows(&b.act, n);
+        let q_sa = ag.q.forward(&b.obs, &b.act);
+        let full = rho(
+            &(ag.q.forward(&sh, &ar).view([ag.cfg.num_qs, bsz, n]) - q_sa.unsqueeze(2)),
+            0.2,
+        )
+        .mean_dim(0, false, Kind::Float)
+        .amax(1, false)
+        .mean(Kind::Float);
+        let per = tch::no_grad(|| {
+            rho(
+                &(ag.q.forward(&sh, &ar).view([ag.cfg.num_qs, bsz, n])
+                    - q_sa.detach().unsqueeze(2)),
+                0.2,
+            )
+            .mean_dim(0, false, Kind::Float)
+        });
+        let (rows, owner, w) = max_rows(&per);
+        let q_sa2 = ag.q.forward(&b.obs, &b.act);
+        let qs =
+            ag.q.forward(&sh.index_select(0, &rows), &ar.index_select(0, &rows));
+        let mine =
+            (rho(&(qs - q_sa2.index_select(1, &owner)), 0.2).mean_dim(0, false, Kind::Float) * &w)
+                .sum(Kind::Float)
+                / bsz as f64;
+        assert!((full.double_value(&[]) - mine.double_value(&[])).abs() < 1e-6);
+        close(&grads(&mine, &ag.q_params), &grads(&full, &ag.q_params));
+        // Policy smoothing.
+        let sh = ag.noised(&b.obs, 0.3);
+        let (m0, l0) = ag.pi.trunk(&b.obs);
+        let (mh, lh) = ag.pi.trunk(&sh);
+        let full = jeffrey(
+            &m0.unsqueeze(1),
+            &l0.unsqueeze(1),
+            &mh.view([bsz, n, a]),
+            &lh.view([bsz, n, a]),
+        )
+        .amax(1, false)
+        .mean(Kind::Float);
+        let per = tch::no_grad(|| {
+            jeffrey(
+                &m0.detach().unsqueeze(1),
+                &l0.detach().unsqueeze(1),
+                &mh.detach().view([bsz, n, a]),
+                &lh.detach().view([bsz, n, a]),
+            )
+        });
+        let (rows, owner, w) = max_rows(&per);
+        let (m1, l1) = ag.pi.trunk(&b.obs);
+        let (ms, ls) = ag.pi.trunk(&sh.index_select(0, &rows));
+        let mine = (jeffrey(
+            &m1.index_select(0, &owner),
+            &l1.index_select(0, &owner),
+            &ms,
+            &ls,
+        ) * &w)
+            .sum(Kind::Float)
+            / bsz as f64;
+        assert!(full.double_value(&[]) > 0.0);
+        close(&grads(&mine, &ag.pi_params), &grads(&full, &ag.pi_params));
     }
 
     #[test]

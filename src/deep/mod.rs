@@ -39,6 +39,22 @@ pub fn load_cuda_backend() -> bool {
     })
 }
 
+/// Tells glibc's allocator to keep freed memory for reuse instead of returning it to the system
+/// (`M_MMAP_MAX = 0`: no block of its own mapping; `M_TRIM_THRESHOLD` at its maximum: no trimming).
+/// An update of the agent allocates and frees tensors of tens of megabytes; by default glibc
+/// maps each afresh and unmaps it when freed, and the page faults and zeroing that follow cost
+/// about a fifth of an update's time on the CPU (`BENCHMARKS.md`, "Offline update"). The
+/// process's resident memory then stays at its peak. Called by the training commands and
+/// `benches/deep.rs`; returns whether glibc accepted both settings.
+pub fn tune_allocator() -> bool {
+    // SAFETY: mallopt only changes the allocator's parameters; it is called before the training
+    // threads start.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_MAX, 0) == 1
+            && libc::mallopt(libc::M_TRIM_THRESHOLD, i32::MAX) == 1
+    }
+}
+
 /// The libtorch version read from the library's own files at build time (`build.rs`).
 pub const LIBTORCH_VERSION: &str = env!("LUC_LIBTORCH_VERSION");
 

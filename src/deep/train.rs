@@ -68,6 +68,8 @@ pub struct Buffer {
     rew: Tensor,
     done: Tensor,
     keep: Vec<i64>,
+    /// The host memory of the CPU tensors above (declared last: dropped after them).
+    _host: Vec<Host>,
     pub obs_dim: usize,
     pub act_dim: usize,
     /// Observation mean and population std over the kept rows (RORL's normalisation).
@@ -94,16 +96,43 @@ fn fingerprint(d: &D4rlArrays) -> String {
     format!("{h:016x}")
 }
 
-/// `v` as a tensor on `device`, freeing `v` first when the device is the CPU's copy.
-fn upload(v: Vec<f32>, shape: &[i64], device: Device) -> Tensor {
-    let t = Tensor::from_slice(&v).view(shape);
-    drop(v);
-    t.to_device(device)
+/// Host arrays kept alive under CPU tensors that borrow their memory.
+enum Host {
+    F32(Vec<f32>),
+}
+
+/// `v` as a tensor of `shape` on `device`: on the CPU the tensor uses `v`'s memory (no copy; `v`
+/// moves into `keep`, which must outlive the tensor), elsewhere `v` is copied over and freed.
+fn upload(v: Vec<f32>, shape: &[i64], device: Device, keep: &mut Vec<Host>) -> Tensor {
+    assert_eq!(v.len() as i64, shape.iter().product::<i64>());
+    if device == Device::Cpu {
+        let mut strides = vec![1i64; shape.len()];
+        for i in (0..shape.len().saturating_sub(1)).rev() {
+            strides[i] = strides[i + 1] * shape[i + 1];
+        }
+        // SAFETY: the Vec's heap buffer does not move when the Vec moves into `keep`, the
+        // Buffer holds `keep` for as long as it holds the tensor, and the tensor is only read.
+        let t = unsafe {
+            Tensor::from_blob(
+                v.as_ptr() as *const u8,
+                shape,
+                &strides,
+                Kind::Float,
+                device,
+            )
+        };
+        keep.push(Host::F32(v));
+        t
+    } else {
+        let t = Tensor::from_slice(&v).view(shape).to_device(device);
+        drop(v);
+        t
+    }
 }
 
 impl Buffer {
-    /// Takes a validated dataset apart into device tensors (each array is freed once copied, so
-    /// the peak is the tensors plus one array).
+    /// Takes a validated dataset apart into device tensors: on the CPU they are the arrays'
+    /// own memory (no copy), on a GPU each array is freed once copied.
     pub fn new(data: D4rlArrays, next: NextObs, file: &str, device: Device) -> Result<Buffer> {
         let keep = data::kept_rows(&data, next, file)?;
         if keep.is_empty() {
@@ -133,16 +162,23 @@ impl Buffer {
         let (ni, di, ai) = (n as i64, d as i64, a as i64);
         let done: Vec<f32> = terminals.iter().map(|&t| t as u8 as f32).collect();
         drop(terminals);
+        let mut host = Vec::new();
+        let obs = upload(observations, &[ni, di], device, &mut host);
+        let next = match next {
+            NextObs::File => next_observations.map(|x| upload(x, &[ni, di], device, &mut host)),
+            NextObs::Shift => None,
+        };
+        let act = upload(actions, &[ni, ai], device, &mut host);
+        let rew = upload(rewards, &[ni], device, &mut host);
+        let done = upload(done, &[ni], device, &mut host);
         Ok(Buffer {
-            obs: upload(observations, &[ni, di], device),
-            next: match next {
-                NextObs::File => next_observations.map(|x| upload(x, &[ni, di], device)),
-                NextObs::Shift => None,
-            },
-            act: upload(actions, &[ni, ai], device),
-            rew: upload(rewards, &[ni], device),
-            done: upload(done, &[ni], device),
+            obs,
+            next,
+            act,
+            rew,
+            done,
             keep: keep.into_iter().map(|i| i as i64).collect(),
+            _host: host,
             obs_dim: d,
             act_dim: a,
             stats,
@@ -510,7 +546,13 @@ pub fn train(run: &TrainRun) -> Result<TrainSummary> {
         None => run.config.clone(),
     };
     cfg.validate("config")?;
-    let arrays = data::h5::read_d4rl(&run.dataset)?;
+    let arrays = data::h5::read_d4rl_with(
+        &run.dataset,
+        data::h5::ReadOptions {
+            next_observations: run.next_obs == NextObs::File,
+            infos: false,
+        },
+    )?;
     arrays.validate(&file, data::dims(&cfg.env))?;
     let buffer = Buffer::new(arrays, run.next_obs, &file, run.device)?;
     let (mut agent, resumed_from) = match &resume_meta {
