@@ -96,10 +96,8 @@ fn fingerprint(d: &D4rlArrays) -> String {
     format!("{h:016x}")
 }
 
-/// Host arrays kept alive under CPU tensors that borrow their memory.
-enum Host {
-    F32(Vec<f32>),
-}
+/// A host array kept alive under a CPU tensor that borrows its memory (never read directly).
+struct Host(#[allow(dead_code)] Vec<f32>);
 
 /// `v` as a tensor of `shape` on `device`: on the CPU the tensor uses `v`'s memory (no copy; `v`
 /// moves into `keep`, which must outlive the tensor), elsewhere `v` is copied over and freed.
@@ -121,7 +119,7 @@ fn upload(v: Vec<f32>, shape: &[i64], device: Device, keep: &mut Vec<Host>) -> T
                 device,
             )
         };
-        keep.push(Host::F32(v));
+        keep.push(Host(v));
         t
     } else {
         let t = Tensor::from_slice(&v).view(shape).to_device(device);
