@@ -1321,12 +1321,24 @@ fn train_command(c: Command) -> anyhow::Result<u8> {
                 tch::set_num_threads(n);
             }
             let dev = luc::deep::device(&device)?;
-            let mut cfg = match &config {
-                Some(path) => Config::read(path)?,
-                None => {
-                    let env = env.clone().ok_or_else(|| {
-                        anyhow::anyhow!("--env is needed (or --config FILE, or --resume)")
+            if resume && (config.is_some() || seed.is_some()) {
+                anyhow::bail!(
+                    "--resume continues a run with its own configuration and seed: drop --config \
+                     and --seed (--steps may extend it)"
+                );
+            }
+            let mut cfg = match (&config, resume) {
+                (Some(path), _) => Config::read(path)?,
+                (None, true) => {
+                    let dir = out.clone().ok_or_else(|| {
+                        anyhow::anyhow!("--resume needs --out DIR, the run to continue")
                     })?;
+                    train::read_meta(&dir.join("checkpoint.safetensors"))?.config
+                }
+                (None, false) => {
+                    let env = env
+                        .clone()
+                        .ok_or_else(|| anyhow::anyhow!("--env is needed (or --config FILE)"))?;
                     if !print_config {
                         resolve_dataset(&env, &dataset)?;
                     }
@@ -1363,6 +1375,7 @@ fn train_command(c: Command) -> anyhow::Result<u8> {
                 eprintln!("{}", serde_json::to_string_pretty(&cfg)?);
             }
             let s = train::train(&train::TrainRun {
+                steps: steps.filter(|_| resume),
                 config: cfg,
                 dataset: file,
                 next_obs: match next_obs {

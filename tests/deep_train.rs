@@ -186,7 +186,21 @@ fn a_killed_run_resumes_to_the_uninterrupted_result() {
         !status.success(),
         "the run finished before it could be killed"
     );
-    let o = train(&cfg, &data, &cut, &["--resume"]);
+    let resume = |extra: &[&str]| {
+        let mut args = vec![
+            "train",
+            "--dataset",
+            data.to_str().unwrap(),
+            "--threads",
+            "1",
+            "--out",
+            cut.to_str().unwrap(),
+            "--resume",
+        ];
+        args.extend_from_slice(extra);
+        luc(&args)
+    };
+    let o = resume(&[]);
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("resumed from"), "{}", text(&o));
     let a = std::fs::read(whole.join("checkpoint.safetensors")).unwrap();
@@ -202,6 +216,23 @@ fn a_killed_run_resumes_to_the_uninterrupted_result() {
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o).contains("already holds a run"), "{}", text(&o));
     assert_eq!(std::fs::read(&ck).unwrap(), b);
+    // --resume keeps the run's seed and configuration; --steps extends it.
+    let o = resume(&["--seed", "4"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).contains("drop --config"), "{}", text(&o));
+    let o = resume(&["--steps", "1600"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let o = luc(&[
+        "eval",
+        ck.to_str().unwrap(),
+        "--episodes",
+        "1",
+        "--format",
+        "json",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["step"], 1600);
+    assert_eq!(v["config"]["steps"], 1600);
 }
 
 #[test]

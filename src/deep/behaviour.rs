@@ -21,7 +21,7 @@
 use super::agent::{Agent, Batch, copy_named, step_seed};
 use super::config::{Algo, Config};
 use super::nets::TanhGaussianPolicy;
-use super::train::{Evaluation, batch_seed, eval_seed, evaluate, read_tensors, write_tensors};
+use super::train::{Evaluation, batch_seed, eval_seed, evaluate, read_tensors, say, write_tensors};
 use crate::data::D4rlArrays;
 use crate::data::collect::{complete_episodes, concat, record, slice_rows};
 use crate::error::{Error, Result};
@@ -379,12 +379,15 @@ pub fn sac_run(
             let e_idx = (t + 1) / o.eval_every;
             let seed = o.seed;
             let e = evaluate(&agent, o.eval_episodes, |k| eval_seed(seed, e_idx, k))?;
-            bar.println(format!(
-                "step {}: return {:.1} (normalised {:.1})",
-                t + 1,
-                e.mean_return,
-                e.mean_normalized
-            ));
+            say(
+                &bar,
+                format!(
+                    "step {}: return {:.1} (normalised {:.1})",
+                    t + 1,
+                    e.mean_return,
+                    e.mean_normalized
+                ),
+            );
             if let (Some(dir), Some((f, p))) = (out, metrics.as_mut()) {
                 let meta = policy_meta(o, &agent, t + 1, e.clone());
                 save_policy(&agent, &meta, &snapshot_path(dir, t + 1))?;

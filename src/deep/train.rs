@@ -461,6 +461,9 @@ pub struct TrainRun {
     pub device: Device,
     /// Continue from `out/checkpoint.safetensors` (its configuration is used).
     pub resume: bool,
+    /// With `resume`: train to this many updates instead of the checkpoint's `steps` (the
+    /// checkpoints written from then on record it).
+    pub steps: Option<u64>,
     pub progress: bool,
 }
 
@@ -569,7 +572,16 @@ pub fn train(run: &TrainRun) -> Result<TrainSummary> {
                     buffer.dataset.next_obs
                 )));
             }
-            let (a, _) = load_checkpoint(&ck_path, run.device)?;
+            let (mut a, _) = load_checkpoint(&ck_path, run.device)?;
+            if let Some(s) = run.steps {
+                if s < a.step {
+                    return Err(Error::Usage(format!(
+                        "--steps {s}: the checkpoint is already at {} updates",
+                        a.step
+                    )));
+                }
+                a.cfg.steps = s;
+            }
             truncate_metrics(&metrics_path, a.step)?;
             let s = a.step;
             (a, Some(s))
@@ -588,6 +600,7 @@ pub fn train(run: &TrainRun) -> Result<TrainSummary> {
             )
         }
     };
+    let cfg = agent.cfg.clone();
     let mut metrics = std::fs::OpenOptions::new()
         .create(true)
         .append(true)
@@ -649,10 +662,13 @@ pub fn train(run: &TrainRun) -> Result<TrainSummary> {
                 let mut v = serde_json::to_value(&e).expect("serialisable");
                 v["kind"] = "eval".into();
                 v["step"] = done.into();
-                bar.println(format!(
-                    "step {done}: return {:.1}, normalised score {:.1} ± {:.1}",
-                    e.mean_return, e.mean_normalized, e.std_normalized
-                ));
+                say(
+                    &bar,
+                    format!(
+                        "step {done}: return {:.1}, normalised score {:.1} ± {:.1}",
+                        e.mean_return, e.mean_normalized, e.std_normalized
+                    ),
+                );
                 write_line(v)?;
                 last_eval = Some(e);
             }
@@ -670,6 +686,16 @@ pub fn train(run: &TrainRun) -> Result<TrainSummary> {
         last_eval,
         seconds: started.elapsed().as_secs_f64(),
     })
+}
+
+/// Prints a line above the progress bar, or on standard error when the bar is hidden (not a
+/// terminal), so that logs keep the evaluations.
+pub fn say(bar: &indicatif::ProgressBar, line: String) {
+    if bar.is_hidden() {
+        eprintln!("{line}");
+    } else {
+        bar.println(line);
+    }
 }
 
 /// The evaluation at update count `done` (none without the simulator or with 0 episodes).
