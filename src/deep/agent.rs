@@ -105,6 +105,8 @@ pub struct Losses {
     pub ood_u: f64,
     /// Mean std_j Q_j(ŝ',â') of LUC's next-state term.
     pub luc_next_u: f64,
+    /// Mean LUC penalty P (Eq. 8) on the noisy rows (in `ood-target` it is also `ood_u`).
+    pub luc_p: f64,
     /// β_ood at this step.
     pub beta_ood: f64,
 }
@@ -152,17 +154,14 @@ fn rho(delta: &Tensor, tau: f64) -> Tensor {
     delta.relu().square() * (1.0 - tau) + (-delta).relu().square() * tau
 }
 
-/// For per-state values `per` `[B, n]`, the rows (into the state-major `[B·n]` layout) where each
-/// state's maximum is attained, the state of each, and the weight `1/(number of ties)` that
-/// torch.amax's gradient gives each of them.
-fn max_rows(per: &Tensor) -> (Tensor, Tensor, Tensor) {
-    let n = per.size()[1];
-    let mask = per.eq_tensor(&per.amax(1, true));
-    let w = mask.to_kind(Kind::Float) / mask.sum_dim_intlist(1, true, Kind::Float);
-    let rows = mask.view(-1).nonzero().squeeze_dim(1);
-    let owner = rows.floor_divide_scalar(n);
-    let w = w.view(-1).index_select(0, &rows);
-    (rows, owner, w)
+/// For per-state values `per` `[B, n]`: the row (into the state-major `[B·n]` layout) of each
+/// state's maximum (the first one on a tie, as RORL's argmax-and-gather takes it), and the state
+/// of each row.
+fn max_rows(per: &Tensor) -> (Tensor, Tensor) {
+    let (b, n) = (per.size()[0], per.size()[1]);
+    let owner = Tensor::arange(b, (Kind::Int64, per.device()));
+    let rows = per.argmax(1, false) + &owner * n;
+    (rows, owner)
 }
 
 /// The agent: online and target ensembles, actor, temperature and their optimisers.
@@ -214,9 +213,23 @@ impl Agent {
         let root = vs.root();
         let norm = cfg.norm_input.then_some(stats);
         let k = cfg.num_qs;
-        let q = EnsembleCritic::new(&(&root / "q"), k, d, a, cfg.width, cfg.hidden, norm);
-        let q_target =
-            EnsembleCritic::new(&(&root / "q_target"), k, d, a, cfg.width, cfg.hidden, norm);
+        // PBRL's critics are rlkit FlattenMlps: hidden bound 1/sqrt(out); RORL's: 1/sqrt(in).
+        let pbrl = cfg.pbrl.is_some();
+        let bound = |inp: i64, out: i64| 1.0 / (if pbrl { out } else { inp } as f64).sqrt();
+        let critic = |name: &str| {
+            EnsembleCritic::with_hidden_bound(
+                &(&root / name),
+                k,
+                d,
+                a,
+                cfg.width,
+                cfg.hidden,
+                norm,
+                bound,
+            )
+        };
+        let q = critic("q");
+        let q_target = critic("q_target");
         let pi = TanhGaussianPolicy::new(&(&root / "pi"), d, a, cfg.width, cfg.hidden, norm);
         let log_alpha = root.var("log_alpha", &[], Init::Const(cfg.log_alpha_init));
         let q_params = q.params();
@@ -303,8 +316,11 @@ impl Agent {
     /// 8. α step, actor step, critic step (each from the pre-step parameters; the actor loss's
     ///    gradient into Q is never formed), then the soft target update.
     ///
-    /// A loss that is not finite stops the step before any parameter changes, naming the loss and
-    /// the step.
+    /// PBRL runs in PBRL's own order instead: α step (its updated value used), critic step, then
+    /// the actor's loss on the updated critic and the actor step.
+    ///
+    /// A loss that is not finite stops the step before any parameter changes (for PBRL: before
+    /// the step of the loss at fault), naming the loss and the step.
     // `x = x + y` on purpose: tch's `+=` is an in-place add, which would write through the shallow
     // clones into the tensors the metrics read and into the autograd graph.
     #[allow(clippy::assign_op_pattern)]
@@ -329,20 +345,40 @@ impl Agent {
             self.step += 1;
             return Ok(out);
         }
-        let alpha = self.log_alpha.exp().detach();
+        // PBRL's own order (pevi.py): α first, and the updated α used; then the critic; then the
+        // actor's loss, built on the updated critic. The others follow RORL's (see above).
+        let pbrl_order = c.pbrl.is_some();
         let ps = self.pi.sample(&b.obs);
         let alpha_loss = c.auto_alpha.then(|| {
             -(&self.log_alpha * (ps.log_prob.detach() + c.target_entropy(self.act_dim)))
                 .mean(Kind::Float)
         });
-        let q_pi = self.q.forward(&b.obs, &ps.action).amin(0, false);
-        let mut policy_loss = (&alpha * &ps.log_prob - q_pi).mean(Kind::Float);
+        if pbrl_order && let Some(al) = &alpha_loss {
+            let v = al.double_value(&[]);
+            self.check(&Losses {
+                step: t,
+                alpha_loss: v,
+                ..Default::default()
+            })?;
+            let g =
+                Tensor::run_backward(&[al], std::slice::from_ref(&self.log_alpha), false, false);
+            self.opt_alpha
+                .step(std::slice::from_ref(&self.log_alpha), &g);
+        }
+        let alpha = self.log_alpha.exp().detach();
+        let mut policy_loss = (!pbrl_order).then(|| {
+            let q_pi = self.q.forward(&b.obs, &ps.action).amin(0, false);
+            (&alpha * &ps.log_prob - q_pi).mean(Kind::Float)
+        });
         let mut policy_smooth = None;
-        if c.policy_smooth_reg > 0.0 && c.policy_smooth_eps > 0.0 {
+        if let Some(pl) = policy_loss.as_mut()
+            && c.policy_smooth_reg > 0.0
+            && c.policy_smooth_eps > 0.0
+        {
             // The max over the n perturbed states is found without gradient, and only the
-            // maximising rows are run again with gradient: amax's gradient is zero elsewhere
-            // (split evenly between ties, as torch.amax splits it), so this is the reference's
-            // gradient at a 1/n of the backward's cost.
+            // maximising rows are run again with gradient: the reference's argmax-and-gather
+            // sends no gradient to the others, so this is its gradient at 1/n of the backward's
+            // cost.
             let sh = self.noised(&b.obs, c.policy_smooth_eps);
             let a = self.act_dim;
             let per = tch::no_grad(|| {
@@ -355,17 +391,16 @@ impl Agent {
                 )
             });
             let value = per.amax(1, false).mean(Kind::Float);
-            let (rows, owner, w) = max_rows(&per);
+            let (rows, owner) = max_rows(&per);
             let (mh, lh) = self.pi.trunk(&sh.index_select(0, &rows));
-            let l = (jeffrey(
+            let l = jeffrey(
                 &ps.mean.index_select(0, &owner),
                 &ps.log_std.index_select(0, &owner),
                 &mh,
                 &lh,
-            ) * w)
-                .sum(Kind::Float)
-                / bsz as f64;
-            policy_loss = policy_loss + l * c.policy_smooth_reg;
+            )
+            .mean(Kind::Float);
+            *pl = &*pl + l * c.policy_smooth_reg;
             policy_smooth = Some(value);
         }
 
@@ -399,7 +434,7 @@ impl Agent {
                 let u = self.q.forward(&sh, &ah).std_dim(0, true, false);
                 let (p, m) = self.luc_penalty(&u, b);
                 luc_next_u = m;
-                out.ood_u = p.mean(Kind::Float).double_value(&[]);
+                out.luc_p = p.mean(Kind::Float).double_value(&[]);
                 y = y - p
                     .view([bsz, n])
                     .mean_dim(1, false, Kind::Float)
@@ -427,13 +462,8 @@ impl Agent {
                 rho(&(qh - q0.unsqueeze(2)), c.q_smooth_tau).mean_dim(0, false, Kind::Float)
             });
             q_smooth = Some(per.amax(1, false).mean(Kind::Float));
-            let (rows, owner, w) = max_rows(&per);
-            smooth_rows = Some((
-                sh.index_select(0, &rows),
-                ar.index_select(0, &rows),
-                owner,
-                w,
-            ));
+            let (rows, owner) = max_rows(&per);
+            smooth_rows = Some((sh.index_select(0, &rows), ar.index_select(0, &rows), owner));
         }
         let beta_ood = c.beta_ood(t);
         out.beta_ood = beta_ood;
@@ -453,7 +483,9 @@ impl Agent {
                     .mean_dim(1, false, Kind::Float)
                     .sum(Kind::Float)
             };
-            let l = term(&b.obs, beta_ood) + term(&b.next_obs, p.beta_next);
+            // One mean over the concatenated clean-state and next-state rows, as PBRL's
+            // `qf_criterion(cat([curr, next]), …)`: half the sum of the two means.
+            let l = (term(&b.obs, beta_ood) + term(&b.next_obs, p.beta_next)) * 0.5;
             q_loss = q_loss + &l;
             ood = Some(l);
         } else if c.q_ood_reg > 0.0 && beta_ood > 0.0 {
@@ -462,7 +494,7 @@ impl Agent {
             ood_rows = Some((so, ao));
         }
         let (q_sel, q_ood) = match (&smooth_rows, &ood_rows) {
-            (Some((s1, a1, _, _)), Some((s2, a2))) => {
+            (Some((s1, a1, _)), Some((s2, a2))) => {
                 let m = s1.size()[0];
                 let all = self
                     .q
@@ -470,17 +502,13 @@ impl Agent {
                 let total = all.size()[1];
                 (Some(all.narrow(1, 0, m)), Some(all.narrow(1, m, total - m)))
             }
-            (Some((s1, a1, _, _)), None) => (Some(self.q.forward(s1, a1)), None),
+            (Some((s1, a1, _)), None) => (Some(self.q.forward(s1, a1)), None),
             (None, Some((s2, a2))) => (None, Some(self.q.forward(s2, a2))),
             (None, None) => (None, None),
         };
-        if let (Some(qs), Some((_, _, owner, w))) = (q_sel, &smooth_rows) {
-            let per = rho(&(qs - q_sa.index_select(1, owner)), c.q_smooth_tau).mean_dim(
-                0,
-                false,
-                Kind::Float,
-            );
-            let l = (per * w).sum(Kind::Float) / bsz as f64;
+        if let (Some(qs), Some((_, _, owner))) = (q_sel, &smooth_rows) {
+            // mean over members, then over the batch's maximising rows: mean_i max_k mean_j ρ.
+            let l = rho(&(qs - q_sa.index_select(1, owner)), c.q_smooth_tau).mean(Kind::Float);
             q_loss = q_loss + l * c.q_smooth_reg;
         }
         if let Some(qo) = q_ood {
@@ -492,6 +520,7 @@ impl Agent {
                 let (p, m) = self.luc_penalty(&u, b);
                 u = p;
                 luc_next_u = m;
+                out.luc_p = u.mean(Kind::Float).double_value(&[]);
             }
             out.ood_u = u.mean(Kind::Float).double_value(&[]);
             let target = (&qo - &u * beta_ood).detach();
@@ -511,7 +540,7 @@ impl Agent {
                     td.detach(),
                     pick(&q_smooth),
                     pick(&ood),
-                    policy_loss.detach(),
+                    pick(&policy_loss),
                     pick(&policy_smooth),
                     pick(&alpha_loss),
                     alpha.shallow_clone(),
@@ -534,16 +563,26 @@ impl Agent {
         out.q_data = vals[8];
         self.check(&out)?;
 
-        if let Some(al) = &alpha_loss {
+        if !pbrl_order && let Some(al) = &alpha_loss {
             let g =
                 Tensor::run_backward(&[al], std::slice::from_ref(&self.log_alpha), false, false);
             self.opt_alpha
                 .step(std::slice::from_ref(&self.log_alpha), &g);
         }
-        let g = Tensor::run_backward(&[&policy_loss], &self.pi_params, false, false);
-        self.opt_pi.step(&self.pi_params, &g);
+        if let Some(pl) = &policy_loss {
+            let g = Tensor::run_backward(&[pl], &self.pi_params, false, false);
+            self.opt_pi.step(&self.pi_params, &g);
+        }
         let g = Tensor::run_backward(&[&q_loss], &self.q_params, false, false);
         self.opt_q.step(&self.q_params, &g);
+        if pbrl_order {
+            let q_pi = self.q.forward(&b.obs, &ps.action).amin(0, false);
+            let pl = (&alpha * &ps.log_prob - q_pi).mean(Kind::Float);
+            out.policy_loss = pl.double_value(&[]);
+            self.check(&out)?;
+            let g = Tensor::run_backward(&[&pl], &self.pi_params, false, false);
+            self.opt_pi.step(&self.pi_params, &g);
+        }
         tch::no_grad(|| {
             for (tp, p) in self.q_target_params.iter().zip(&self.q_params) {
                 let mut tp = tp.shallow_clone();
@@ -767,23 +806,15 @@ mod tests {
     }
 
     #[test]
-    fn max_rows_splits_ties_as_amax_does() {
+    fn max_rows_takes_the_first_maximum_of_each_state() {
         let per = Tensor::from_slice(&[1f32, 1., 0., 0., 2., 1.]).view([2, 3]);
-        let (rows, owner, w) = max_rows(&per);
-        assert_eq!(Vec::<i64>::try_from(rows).unwrap(), vec![0, 1, 4]);
-        assert_eq!(Vec::<i64>::try_from(owner).unwrap(), vec![0, 0, 1]);
-        assert_eq!(Vec::<f32>::try_from(w).unwrap(), vec![0.5, 0.5, 1.0]);
-        // amax's own gradient, for comparison.
-        let x = per.set_requires_grad(true);
-        let g = Tensor::run_backward(&[&x.amax(1, false).sum(Kind::Float)], &[&x], false, false);
-        assert_eq!(
-            Vec::<f32>::try_from(g[0].view(-1)).unwrap(),
-            vec![0.5, 0.5, 0., 0., 1., 0.]
-        );
+        let (rows, owner) = max_rows(&per);
+        assert_eq!(Vec::<i64>::try_from(rows).unwrap(), vec![0, 4]);
+        assert_eq!(Vec::<i64>::try_from(owner).unwrap(), vec![0, 1]);
     }
 
     /// The smoothing losses' gradients (max rows re-run with gradient) equal the reference's
-    /// (every perturbed row through autograd and torch.amax).
+    /// (every perturbed row through autograd, then the max; no ties with continuous noise).
     #[test]
     fn smoothing_gradients_equal_the_full_backward() {
         let _g = lock();
@@ -823,14 +854,11 @@ mod tests {
             )
             .mean_dim(0, false, Kind::Float)
         });
-        let (rows, owner, w) = max_rows(&per);
+        let (rows, owner) = max_rows(&per);
         let q_sa2 = ag.q.forward(&b.obs, &b.act);
         let qs =
             ag.q.forward(&sh.index_select(0, &rows), &ar.index_select(0, &rows));
-        let mine =
-            (rho(&(qs - q_sa2.index_select(1, &owner)), 0.2).mean_dim(0, false, Kind::Float) * &w)
-                .sum(Kind::Float)
-                / bsz as f64;
+        let mine = rho(&(qs - q_sa2.index_select(1, &owner)), 0.2).mean(Kind::Float);
         assert!((full.double_value(&[]) - mine.double_value(&[])).abs() < 1e-6);
         close(&grads(&mine, &ag.q_params), &grads(&full, &ag.q_params));
         // Policy smoothing.
@@ -853,17 +881,16 @@ mod tests {
                 &lh.detach().view([bsz, n, a]),
             )
         });
-        let (rows, owner, w) = max_rows(&per);
+        let (rows, owner) = max_rows(&per);
         let (m1, l1) = ag.pi.trunk(&b.obs);
         let (ms, ls) = ag.pi.trunk(&sh.index_select(0, &rows));
-        let mine = (jeffrey(
+        let mine = jeffrey(
             &m1.index_select(0, &owner),
             &l1.index_select(0, &owner),
             &ms,
             &ls,
-        ) * &w)
-            .sum(Kind::Float)
-            / bsz as f64;
+        )
+        .mean(Kind::Float);
         assert!(full.double_value(&[]) > 0.0);
         close(&grads(&mine, &ag.pi_params), &grads(&full, &ag.pi_params));
     }

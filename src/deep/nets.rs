@@ -90,7 +90,8 @@ pub struct EnsembleCritic {
 }
 
 impl EnsembleCritic {
-    /// `hidden` layers of width `width` (the reference: 3 × 256).
+    /// `hidden` layers of width `width` (the reference: 3 × 256), RORL's initialisation (hidden
+    /// weights `U(±1/sqrt(in))`).
     pub fn new(
         p: &Path,
         k: i64,
@@ -99,6 +100,24 @@ impl EnsembleCritic {
         width: i64,
         hidden: usize,
         stats: Option<(&[f64], &[f64])>,
+    ) -> Self {
+        Self::with_hidden_bound(p, k, obs_dim, act_dim, width, hidden, stats, |inp, _| {
+            1.0 / (inp as f64).sqrt()
+        })
+    }
+
+    /// As [`EnsembleCritic::new`] with hidden weights `U(±bound(in, out))`: PBRL's separate rlkit
+    /// `FlattenMlp`s store `(out, in)` weights, so `fanin_init` gives them `1/sqrt(out)`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn with_hidden_bound(
+        p: &Path,
+        k: i64,
+        obs_dim: i64,
+        act_dim: i64,
+        width: i64,
+        hidden: usize,
+        stats: Option<(&[f64], &[f64])>,
+        bound: impl Fn(i64, i64) -> f64,
     ) -> Self {
         let norm = Normalizer::new(&(p / "norm"), obs_dim, stats);
         let mut layers = Vec::new();
@@ -109,7 +128,7 @@ impl EnsembleCritic {
                 k,
                 inp,
                 width,
-                uniform(1.0 / (inp as f64).sqrt()),
+                uniform(bound(inp, width)),
                 Init::Const(0.1),
             ));
             inp = width;

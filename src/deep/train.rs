@@ -54,8 +54,10 @@ pub struct CheckpointMeta {
     /// Adam step counts of the critic, the actor and the temperature.
     pub adam_steps: [i64; 3],
     pub dataset: DatasetRef,
-    /// The libtorch the run used.
+    /// The libtorch the run used, and its intra-op threads (CPU results are bit-reproducible
+    /// only with the same count).
     pub libtorch: String,
+    pub threads: i32,
 }
 
 /// The training data on the device: every row of the file, the rows `qlearning_dataset` keeps,
@@ -335,6 +337,7 @@ pub fn save_checkpoint(agent: &Agent, dataset: &DatasetRef, path: &Path) -> Resu
         adam_steps: [agent.opt_q.t, agent.opt_pi.t, agent.opt_alpha.t],
         dataset: dataset.clone(),
         libtorch: super::LIBTORCH_VERSION.into(),
+        threads: tch::get_num_threads(),
     };
     write_tensors(
         &agent.named_tensors(),
@@ -573,6 +576,14 @@ pub fn train(run: &TrainRun) -> Result<TrainSummary> {
                 )));
             }
             let (mut a, _) = load_checkpoint(&ck_path, run.device)?;
+            let now = tch::get_num_threads();
+            if m.threads != now {
+                eprintln!(
+                    "warning: the run used {} libtorch threads and this process {now}: the resumed \
+                     run will not be bit-identical to an uninterrupted one (--threads {})",
+                    m.threads, m.threads
+                );
+            }
             if let Some(s) = run.steps {
                 if s < a.step {
                     return Err(Error::Usage(format!(
