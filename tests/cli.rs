@@ -852,7 +852,7 @@ fn dataset_info_validates_and_summarises() {
 }
 
 /// `luc dataset collect --kind random` writes a valid D4RL-layout file that `luc dataset info`
-/// reads; policy-generated kinds are refused with the reason.
+/// reads; a policy-generated kind without its behaviour policy is refused with the reason.
 #[cfg(feature = "sim")]
 #[test]
 fn dataset_collect_random_then_info() {
@@ -888,13 +888,16 @@ fn dataset_collect_random_then_info() {
         "hopper",
         "--kind",
         "expert",
+        "--policy",
+        "/nonexistent/hopper-expert.safetensors",
         "-o",
         out.to_str().unwrap(),
     ]);
-    expect_code(&o, 2, "expert needs checkpoints");
-    assert!(
-        stderr(&o).contains("behaviour checkpoints"),
-        "{}",
-        stderr(&o)
-    );
+    expect_code(&o, 2, "expert needs a behaviour policy");
+    let want = if cfg!(feature = "deep") {
+        "does not exist"
+    } else {
+        "--features sim,deep"
+    };
+    assert!(stderr(&o).contains(want), "{}", stderr(&o));
 }

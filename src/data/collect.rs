@@ -8,7 +8,7 @@
 
 use super::D4rlArrays;
 use crate::error::{Error, Result};
-use crate::sim::{Env, Kind};
+use crate::sim::{Env, Kind, Step};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -77,15 +77,7 @@ where
     if size == 0 {
         return Err(Error::Usage("--size must be at least 1".into()));
     }
-    let (obs_dim, act_dim) = (e.obs_dim(), e.act_dim());
-    let mut d = D4rlArrays {
-        obs_dim,
-        act_dim,
-        next_observations: Some(Vec::with_capacity(size * obs_dim)),
-        ..Default::default()
-    };
-    let (mut qpos, mut qvel) = (Vec::new(), Vec::new());
-    let (mut nq, mut nv) = (0, 0);
+    let mut rec = Recorder::new(e.obs_dim(), e.act_dim());
     let bar = if progress {
         indicatif::ProgressBar::new(size as u64)
     } else {
@@ -97,22 +89,11 @@ where
     );
     let mut episode = 0u64;
     let mut obs = e.reset(seed);
-    while d.len() < size {
-        let (p, v) = e.state();
-        nq = p.len();
-        nv = v.len();
-        let a = act(&e, &obs, d.len())?;
+    while rec.len() < size {
+        let a = act(&e, &obs, rec.len())?;
+        let state = e.state();
         let st = e.step(&a)?;
-        d.observations.extend(obs.iter().map(|&x| x as f32));
-        d.actions.extend(a.iter().map(|&x| x as f32));
-        d.rewards.push(st.reward as f32);
-        d.terminals.push(st.terminated);
-        d.timeouts.push(st.truncated && !st.terminated);
-        if let Some(n) = d.next_observations.as_mut() {
-            n.extend(st.obs.iter().map(|&x| x as f32));
-        }
-        qpos.extend(p);
-        qvel.extend(v);
+        rec.push(&obs, &a, state, &st);
         bar.inc(1);
         if st.terminated || st.truncated {
             episode += 1;
@@ -122,9 +103,72 @@ where
         }
     }
     bar.finish_and_clear();
-    d.qpos = Some((nq, qpos));
-    d.qvel = Some((nv, qvel));
-    Ok(d)
+    Ok(rec.finish())
+}
+
+/// Rows recorded as D4RL's generator records them: the observation and the simulator state
+/// before the step, the action, the reward, `terminals` when the environment ended the episode,
+/// `timeouts` at the time limit (not both), and the step's observation as `next_observations`.
+pub struct Recorder {
+    d: D4rlArrays,
+    qpos: Vec<f64>,
+    qvel: Vec<f64>,
+    nq: usize,
+    nv: usize,
+}
+
+impl Recorder {
+    pub fn new(obs_dim: usize, act_dim: usize) -> Recorder {
+        Recorder {
+            d: D4rlArrays {
+                obs_dim,
+                act_dim,
+                next_observations: Some(Vec::new()),
+                ..Default::default()
+            },
+            qpos: Vec::new(),
+            qvel: Vec::new(),
+            nq: 0,
+            nv: 0,
+        }
+    }
+
+    /// One row: `obs` and `state = (qpos, qvel)` before the step, `action`, and the step.
+    pub fn push(&mut self, obs: &[f64], action: &[f64], state: (Vec<f64>, Vec<f64>), st: &Step) {
+        let d = &mut self.d;
+        d.observations.extend(obs.iter().map(|&x| x as f32));
+        d.actions.extend(action.iter().map(|&x| x as f32));
+        d.rewards.push(st.reward as f32);
+        d.terminals.push(st.terminated);
+        d.timeouts.push(st.truncated && !st.terminated);
+        if let Some(n) = d.next_observations.as_mut() {
+            n.extend(st.obs.iter().map(|&x| x as f32));
+        }
+        self.nq = state.0.len();
+        self.nv = state.1.len();
+        self.qpos.extend(state.0);
+        self.qvel.extend(state.1);
+    }
+
+    /// Rows so far.
+    pub fn len(&self) -> usize {
+        self.d.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.d.is_empty()
+    }
+
+    /// The rows so far, without the simulator states (those are added by [`Recorder::finish`]).
+    pub fn arrays(&self) -> &D4rlArrays {
+        &self.d
+    }
+
+    /// The dataset, `infos/qpos` and `infos/qvel` included.
+    pub fn finish(mut self) -> D4rlArrays {
+        self.d.qpos = Some((self.nq, self.qpos));
+        self.d.qvel = Some((self.nv, self.qvel));
+        self.d
+    }
 }
 
 /// The rows of `d` up to its last complete episode (one that ended in a terminal or a timeout),

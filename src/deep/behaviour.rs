@@ -23,7 +23,7 @@ use super::config::{Algo, Config};
 use super::nets::TanhGaussianPolicy;
 use super::train::{Evaluation, batch_seed, eval_seed, evaluate, read_tensors, say, write_tensors};
 use crate::data::D4rlArrays;
-use crate::data::collect::{complete_episodes, concat, record, slice_rows};
+use crate::data::collect::{Recorder, complete_episodes, concat, record, slice_rows};
 use crate::error::{Error, Result};
 use crate::sim::{Env, Kind as EnvKind};
 use rand::{Rng, SeedableRng};
@@ -291,14 +291,7 @@ pub fn sac_run(
     let zeros = vec![0.0; d];
     let mut agent = Agent::new(o.config.clone(), d, a, (&zeros, &ones), Device::Cpu)?;
     let mut rng = ChaCha8Rng::seed_from_u64(o.seed);
-    let mut data = D4rlArrays {
-        obs_dim: d,
-        act_dim: a,
-        next_observations: Some(Vec::new()),
-        ..Default::default()
-    };
-    let (mut qpos, mut qvel) = (Vec::new(), Vec::new());
-    let (mut nq, mut nv) = (0, 0);
+    let mut rec = Recorder::new(d, a);
     let mut episode = 0u64;
     let mut obs = env.reset(o.seed);
     let steps = stop_at.unwrap_or(o.steps).min(o.steps);
@@ -343,20 +336,9 @@ pub fn sac_run(
             Vec::<f64>::try_from(s.to_kind(Kind::Double).view(-1))
                 .map_err(|e| Error::Unsupported(format!("reading the action: {e}")))?
         };
-        let (p, v) = env.state();
-        nq = p.len();
-        nv = v.len();
+        let state = env.state();
         let st = env.step(&act)?;
-        data.observations.extend(obs.iter().map(|&x| x as f32));
-        data.actions.extend(act.iter().map(|&x| x as f32));
-        data.rewards.push(st.reward as f32);
-        data.terminals.push(st.terminated);
-        data.timeouts.push(st.truncated && !st.terminated);
-        if let Some(n) = data.next_observations.as_mut() {
-            n.extend(st.obs.iter().map(|&x| x as f32));
-        }
-        qpos.extend(p);
-        qvel.extend(v);
+        rec.push(&obs, &act, state, &st);
         ep_return += st.reward;
         if st.terminated || st.truncated {
             episode += 1;
@@ -368,7 +350,7 @@ pub fn sac_run(
         }
         if t + 1 >= o.update_after {
             let b = host_batch(
-                &data,
+                rec.arrays(),
                 o.config.batch_size as usize,
                 batch_seed(o.seed, agent.step),
             );
@@ -403,9 +385,7 @@ pub fn sac_run(
         }
     }
     bar.finish_and_clear();
-    data.qpos = Some((nq, qpos));
-    data.qvel = Some((nv, qvel));
-    Ok((agent, data, evals))
+    Ok((agent, rec.finish(), evals))
 }
 
 fn snapshot_path(dir: &Path, step: u64) -> PathBuf {
