@@ -951,6 +951,10 @@ fn policy_collect(
     if size == 0 {
         anyhow::bail!("--size must be at least 1");
     }
+    // One observation per forward pass: libtorch's thread pool only adds synchronisation (its
+    // OpenMP threads spin-waited 96 % of the time with two collections on two cores).
+    // medium-replay sets the SAC run's own count.
+    tch::set_num_threads(1);
     Ok(match kind {
         DatasetKindArg::Medium | DatasetKindArg::Expert => {
             let name = if matches!(kind, DatasetKindArg::Medium) {
