@@ -79,12 +79,21 @@ fn h5py_reads_ours_and_we_read_h5pys() {
         }
     };
     let dir = tempfile::tempdir().unwrap();
-    // Ours → h5py: dtypes, shapes, and a checksum of every array computed in float64.
-    let ours = dir.path().join("ours.hdf5");
-    let d = sample(2500);
+    // Ours → h5py: dtypes, shapes, and a checksum of every array computed in float64; a small
+    // file (one chunk per array) and one of several chunks (a 1M-row dataset once came out
+    // unreadable by h5py with 65,536-row chunks).
+    for rows in [2500, 140_000] {
+        ours_in_h5py(&py, dir.path(), rows);
+    }
+    h5pys_in_ours(&py, dir.path());
+}
+
+fn ours_in_h5py(py: &Path, dir: &Path, rows: usize) {
+    let ours = dir.join(format!("ours-{rows}.hdf5"));
+    let d = sample(rows);
     write_d4rl(&ours, &d).unwrap();
     let report = run_py(
-        &py,
+        py,
         r#"
 import sys, h5py, numpy as np
 with h5py.File(sys.argv[1], "r") as f:
@@ -140,11 +149,13 @@ with h5py.File(sys.argv[1], "r") as f:
             "{key}: {got} vs {sum}"
         );
     }
+}
 
+fn h5pys_in_ours(py: &Path, dir: &Path) {
     // h5py → ours: written as D4RL's collect_data.py does (gzip chunks, numpy bools, metadata).
-    let theirs = dir.path().join("theirs.hdf5");
+    let theirs = dir.join("theirs.hdf5");
     run_py(
-        &py,
+        py,
         r#"
 import sys, h5py, numpy as np
 n = 1234
@@ -185,7 +196,7 @@ with h5py.File(sys.argv[1], "w") as f:
     }
     got.validate("theirs.hdf5", None).unwrap();
     // And a file h5py wrote reads back identically after a round trip through our writer.
-    let again = dir.path().join("again.hdf5");
+    let again = dir.join("again.hdf5");
     write_d4rl(&again, &got).unwrap();
     assert_eq!(read_d4rl(&again).unwrap(), got);
 }

@@ -155,7 +155,10 @@ pub fn write_d4rl(path: &Path, data: &D4rlArrays) -> Result<()> {
     let file = path.display().to_string();
     data.validate(&file, None)?;
     let n = data.len() as u64;
-    let chunk = n.clamp(1, 65_536);
+    // Rows per chunk: at most 32,768. With 65,536-row chunks hdf5-pure 0.47 writes a chunk
+    // dimension that h5py refuses ("stored chunk dimension encoding length does not match");
+    // tests/h5py_interop.rs reads a multi-chunk file back through h5py.
+    let chunk = n.clamp(1, 32_768);
     let mut b = hdf5_pure::FileBuilder::new();
     let bool_type = hdf5_pure::EnumTypeBuilder::with_base(hdf5_pure::make_i8_type())
         .value("FALSE", 0)
