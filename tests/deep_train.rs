@@ -75,8 +75,9 @@ fn config(dir: &Path, algo: &str, steps: u64, edit: impl Fn(&mut serde_json::Val
     f
 }
 
-fn train(cfg: &Path, data: &Path, out: &Path, extra: &[&str]) -> Output {
-    let mut args = vec![
+/// `luc train --config CFG --dataset DATA --threads 1 --out OUT`.
+fn train_args<'a>(cfg: &'a Path, data: &'a Path, out: &'a Path) -> Vec<&'a str> {
+    vec![
         "train",
         "--config",
         cfg.to_str().unwrap(),
@@ -86,7 +87,11 @@ fn train(cfg: &Path, data: &Path, out: &Path, extra: &[&str]) -> Output {
         "1",
         "--out",
         out.to_str().unwrap(),
-    ];
+    ]
+}
+
+fn train(cfg: &Path, data: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = train_args(cfg, data, out);
     args.extend_from_slice(extra);
     luc(&args)
 }
@@ -160,17 +165,7 @@ fn a_killed_run_resumes_to_the_uninterrupted_result() {
 
     let cut = dir.path().join("cut");
     let mut child = Command::new(env!("CARGO_BIN_EXE_luc"))
-        .args([
-            "train",
-            "--config",
-            cfg.to_str().unwrap(),
-            "--dataset",
-            data.to_str().unwrap(),
-            "--threads",
-            "1",
-            "--out",
-            cut.to_str().unwrap(),
-        ])
+        .args(train_args(&cfg, &data, &cut))
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
         .spawn()
