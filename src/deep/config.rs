@@ -262,7 +262,8 @@ impl Config {
     /// * `attack`: the same with RORL's attack table and Table 7 (hopper, walker2d, halfcheetah
     ///   medium only);
     /// * `cpu-small`: the benchmark's task row with networks, samples and budget cut to what
-    ///   this 2-core machine trains in minutes (K = 5, 2 × 128, batch 256, n = 4, 20,000 steps).
+    ///   this 2-core machine trains in minutes (K = 5, 2 × 128, batch 256, n = 4, 20,000 steps);
+    ///   β_ood keeps RORL's per-step decay.
     ///
     /// LUC's slot is `ood-target` except on halfcheetah, where RORL has no OOD loss (w_ood = 0,
     /// so the default slot would be RORL itself): there the preset uses `reward-shaping`.
@@ -391,9 +392,10 @@ impl Config {
             c.eval_episodes = 5;
             c.checkpoint_every = 5_000;
             c.log_every = 500;
-            // RORL's β_ood decay is per step over millions of steps; scale it to the budget so
-            // that the floor is reached at the same fraction of training.
-            c.q_ood_uncertainty_decay *= 3_000_000.0 / c.steps as f64;
+            // RORL's β_ood decay stays per step, as the reference has it: in a short run the
+            // OOD weight stays near its start. (Scaling the decay to the budget, tried first,
+            // took hopper's β_ood to its 0.1 floor by update 12.7k, and the critic diverged right
+            // after: mean Q on the data 600 → 4·10⁵ by update 37.5k.)
         }
         c.validate("preset")?;
         Ok(c)
@@ -618,10 +620,10 @@ mod tests {
         assert_eq!(w.luc.unwrap().weight, 0.05);
         let s = Config::preset(Algo::SacN, "walker2d", "medium", "cpu-small", 0).unwrap();
         assert_eq!((s.policy_smooth_reg, s.q_ood_reg), (0.0, 0.0));
-        // cpu-small reaches the floor at the same fraction of its budget (1.8M of 3M).
+        // cpu-small keeps RORL's per-step decay.
         let r = Config::preset(Algo::Rorl, "walker2d", "medium", "cpu-small", 0).unwrap();
-        assert!((r.beta_ood(12_000) - 0.1).abs() < 1e-9);
-        assert!(r.beta_ood(11_000) > 0.1);
+        assert_eq!(r.q_ood_uncertainty_decay, 5e-7);
+        assert!((r.beta_ood(20_000) - 0.99).abs() < 1e-9);
         assert!(Config::preset(Algo::Rorl, "hopper", "expert", "attack", 0).is_err());
         assert!(Config::preset(Algo::Rorl, "ant", "medium", "benchmark", 0).is_err());
     }
