@@ -1296,6 +1296,18 @@ fn resolve_dataset(env: &str, dataset: &str) -> anyhow::Result<PathBuf> {
     )
 }
 
+/// `--threads N`: libtorch's intra-op threads (at least 1); none leaves libtorch's own choice.
+#[cfg(all(feature = "deep", feature = "sim"))]
+fn set_threads(threads: Option<i32>) -> anyhow::Result<()> {
+    if let Some(n) = threads {
+        if n < 1 {
+            anyhow::bail!("--threads {n}: must be at least 1");
+        }
+        tch::set_num_threads(n);
+    }
+    Ok(())
+}
+
 #[cfg(all(feature = "deep", feature = "sim"))]
 fn train_command(c: Command) -> anyhow::Result<u8> {
     use luc::deep::config::{Algo, Config};
@@ -1318,12 +1330,7 @@ fn train_command(c: Command) -> anyhow::Result<u8> {
             threads,
             print_config,
         } => {
-            if let Some(n) = threads {
-                if n < 1 {
-                    anyhow::bail!("--threads {n}: must be at least 1");
-                }
-                tch::set_num_threads(n);
-            }
+            set_threads(threads)?;
             let dev = luc::deep::device(&device)?;
             if resume && (config.is_some() || seed.is_some()) {
                 anyhow::bail!(
@@ -1485,12 +1492,7 @@ fn train_command(c: Command) -> anyhow::Result<u8> {
                 },
         } => {
             use luc::deep::behaviour::{SacOptions, sac_train};
-            if let Some(n) = threads {
-                if n < 1 {
-                    anyhow::bail!("--threads {n}: must be at least 1");
-                }
-                tch::set_num_threads(n);
-            }
+            set_threads(threads)?;
             if eval_every == 0 || eval_episodes == 0 {
                 anyhow::bail!("--eval-every and --eval-episodes must be at least 1");
             }
