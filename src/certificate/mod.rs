@@ -12,6 +12,7 @@
 //! | `prop1.existence` | Prop. 1, coverage ⇒ a reliable policy exists |
 
 pub mod markdown;
+pub mod stats;
 
 use crate::error::{Error, Result};
 use crate::mdp::{Instance, dataset_states};

@@ -1,0 +1,669 @@
+//! The confidence statements of the statistical certificate (issue 6, item 1).
+//!
+//! On a trained deep agent every claim of the exact certificate becomes a proportion or a mean
+//! estimated from samples (dataset states, simulator successors, rollouts). This module turns a
+//! sample into an interval that holds with a stated confidence, and states the assumptions under
+//! which it does ([`Interval::assumptions`]); the report prints them next to each claim.
+//!
+//! | function | what it bounds | guarantee |
+//! |---|---|---|
+//! | [`clopper_pearson`] | a proportion k/n | exact: coverage ≥ 1 − δ for every p (conservative) |
+//! | [`clopper_pearson_upper`] | a proportion, one-sided | exact, P(p ≤ bound) ≥ 1 − δ |
+//! | [`wilson`] | a proportion | approximate (normal score test); no coverage guarantee |
+//! | [`hoeffding`] | the mean of values in [a, b] | exact for every distribution on [a, b] |
+//! | [`empirical_bernstein`] | the mean of values in [a, b] | exact (Maurer & Pontil 2009, Thm. 4) |
+//! | [`Sprt`] | "the violation rate is below p₁" | Wald's bounds on both error rates |
+//!
+//! The special functions are statrs's (the regularised incomplete beta function and the normal
+//! quantile); the Clopper–Pearson endpoints are found by bisection on the binomial tail itself, so
+//! that each endpoint is, to 1e-15, the p at which that tail equals δ/2.
+
+use crate::error::{Error, Result};
+use serde::Serialize;
+use statrs::distribution::{ContinuousCDF, Normal};
+use statrs::function::beta::beta_reg;
+
+/// A two-sided (or, with `lo` or `hi` at the range's end, one-sided) confidence interval.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Interval {
+    /// The point estimate (the sample proportion or mean).
+    pub estimate: f64,
+    pub lo: f64,
+    pub hi: f64,
+    /// 1 − δ.
+    pub confidence: f64,
+    /// `clopper-pearson`, `clopper-pearson-upper`, `wilson`, `hoeffding` or `empirical-bernstein`.
+    pub method: &'static str,
+    /// The sample size.
+    pub n: u64,
+}
+
+impl Interval {
+    /// What must be true of the sample for the stated confidence to hold.
+    pub fn assumptions(&self) -> &'static str {
+        match self.method {
+            "clopper-pearson" | "clopper-pearson-upper" => {
+                "n independent Bernoulli trials with one common success probability"
+            }
+            "wilson" => {
+                "n independent Bernoulli trials with one common success probability; the normal \
+                 approximation to the score statistic (coverage can fall below the nominal level)"
+            }
+            "hoeffding" | "empirical-bernstein" => {
+                "n independent, identically distributed values, each within the stated range"
+            }
+            _ => "",
+        }
+    }
+    pub fn contains(&self, x: f64) -> bool {
+        self.lo <= x && x <= self.hi
+    }
+}
+
+fn delta_of(confidence: f64) -> Result<f64> {
+    if confidence.is_finite() && confidence > 0.0 && confidence < 1.0 {
+        Ok(1.0 - confidence)
+    } else {
+        Err(Error::Usage(format!(
+            "confidence: {confidence} is not in (0, 1)"
+        )))
+    }
+}
+
+fn check_counts(k: u64, n: u64) -> Result<()> {
+    if n == 0 {
+        return Err(Error::Usage("n: no trials (the sample is empty)".into()));
+    }
+    if k > n {
+        return Err(Error::Usage(format!("k: {k} successes in {n} trials")));
+    }
+    Ok(())
+}
+
+/// The p in [0, 1] at which the monotone `f` crosses `target`, by bisection to machine precision.
+/// `increasing` says which way `f` goes.
+fn bisect(f: impl Fn(f64) -> f64, target: f64, increasing: bool) -> f64 {
+    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if (f(mid) < target) == increasing {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// P(X ≥ k) for X ~ Binomial(n, p): the regularised incomplete beta function I_p(k, n − k + 1).
+pub fn binomial_sf(k: u64, n: u64, p: f64) -> f64 {
+    if k == 0 {
+        1.0
+    } else if k > n {
+        0.0
+    } else {
+        beta_reg(k as f64, (n - k + 1) as f64, p.clamp(0.0, 1.0))
+    }
+}
+
+/// The exact (Clopper–Pearson 1934) two-sided interval for a binomial proportion, equal tails:
+/// `lo` solves P(X ≥ k | lo) = δ/2 (0 when k = 0) and `hi` solves P(X ≤ k | hi) = δ/2 (1 when
+/// k = n).
+pub fn clopper_pearson(k: u64, n: u64, confidence: f64) -> Result<Interval> {
+    let delta = delta_of(confidence)?;
+    check_counts(k, n)?;
+    let lo = if k == 0 {
+        0.0
+    } else {
+        bisect(|p| binomial_sf(k, n, p), delta / 2.0, true)
+    };
+    let hi = if k == n {
+        1.0
+    } else {
+        // P(X ≤ k | p) = 1 − P(X ≥ k + 1 | p), decreasing in p.
+        bisect(|p| 1.0 - binomial_sf(k + 1, n, p), delta / 2.0, false)
+    };
+    Ok(Interval {
+        estimate: k as f64 / n as f64,
+        lo,
+        hi,
+        confidence,
+        method: "clopper-pearson",
+        n,
+    })
+}
+
+/// The exact one-sided upper bound on a binomial proportion (for a violation rate): the p at
+/// which P(X ≤ k | p) = δ; P(true rate ≤ bound) ≥ 1 − δ. With k = 0 it is 1 − δ^(1/n) (the "rule
+/// of three" is its approximation 3/n at δ = 0.05).
+pub fn clopper_pearson_upper(k: u64, n: u64, confidence: f64) -> Result<Interval> {
+    let delta = delta_of(confidence)?;
+    check_counts(k, n)?;
+    let hi = if k == n {
+        1.0
+    } else {
+        bisect(|p| 1.0 - binomial_sf(k + 1, n, p), delta, false)
+    };
+    Ok(Interval {
+        estimate: k as f64 / n as f64,
+        lo: 0.0,
+        hi,
+        confidence,
+        method: "clopper-pearson-upper",
+        n,
+    })
+}
+
+/// The standard normal quantile z with P(Z ≤ z) = q.
+pub fn normal_quantile(q: f64) -> f64 {
+    // Normal::standard() cannot fail.
+    let z = Normal::standard();
+    z.inverse_cdf(q)
+}
+
+/// Wilson's (1927) score interval: the p with |p̂ − p| ≤ z·sqrt(p(1 − p)/n), z = Φ⁻¹(1 − δ/2),
+/// in closed form (no continuity correction).
+pub fn wilson(k: u64, n: u64, confidence: f64) -> Result<Interval> {
+    let delta = delta_of(confidence)?;
+    check_counts(k, n)?;
+    let z = normal_quantile(1.0 - delta / 2.0);
+    let (nf, ph) = (n as f64, k as f64 / n as f64);
+    let z2 = z * z;
+    let centre = (ph + z2 / (2.0 * nf)) / (1.0 + z2 / nf);
+    let half = z / (1.0 + z2 / nf) * (ph * (1.0 - ph) / nf + z2 / (4.0 * nf * nf)).sqrt();
+    Ok(Interval {
+        estimate: ph,
+        lo: if k == 0 {
+            0.0
+        } else {
+            (centre - half).max(0.0)
+        },
+        hi: if k == n {
+            1.0
+        } else {
+            (centre + half).min(1.0)
+        },
+        confidence,
+        method: "wilson",
+        n,
+    })
+}
+
+fn check_range(range: (f64, f64)) -> Result<()> {
+    let (a, b) = range;
+    if a.is_finite() && b.is_finite() && a < b {
+        Ok(())
+    } else {
+        Err(Error::Usage(format!(
+            "range: [{a}, {b}] is not a finite interval"
+        )))
+    }
+}
+
+fn check_samples(samples: &[f64], range: (f64, f64), min: usize) -> Result<()> {
+    check_range(range)?;
+    if samples.len() < min {
+        return Err(Error::Usage(format!(
+            "samples: {} given, at least {min} needed",
+            samples.len()
+        )));
+    }
+    if let Some((i, x)) = samples
+        .iter()
+        .enumerate()
+        .find(|(_, x)| !(range.0 <= **x && **x <= range.1))
+    {
+        return Err(Error::Usage(format!(
+            "samples[{i}]: {x} is outside the stated range [{}, {}]",
+            range.0, range.1
+        )));
+    }
+    Ok(())
+}
+
+fn clip(estimate: f64, half: f64, range: (f64, f64)) -> (f64, f64) {
+    (
+        (estimate - half).max(range.0),
+        (estimate + half).min(range.1),
+    )
+}
+
+/// Hoeffding's (1963) two-sided bound for the mean of n independent values in [a, b]:
+/// |mean − μ| ≤ (b − a)·sqrt(ln(2/δ) / (2n)) with probability ≥ 1 − δ (clipped to [a, b]).
+pub fn hoeffding(mean: f64, n: u64, range: (f64, f64), confidence: f64) -> Result<Interval> {
+    let delta = delta_of(confidence)?;
+    check_range(range)?;
+    if n == 0 {
+        return Err(Error::Usage("n: no samples".into()));
+    }
+    if !(range.0 <= mean && mean <= range.1) {
+        return Err(Error::Usage(format!(
+            "mean: {mean} is outside the stated range [{}, {}]",
+            range.0, range.1
+        )));
+    }
+    let half = (range.1 - range.0) * ((2.0 / delta).ln() / (2.0 * n as f64)).sqrt();
+    let (lo, hi) = clip(mean, half, range);
+    Ok(Interval {
+        estimate: mean,
+        lo,
+        hi,
+        confidence,
+        method: "hoeffding",
+        n,
+    })
+}
+
+/// The sample mean and the unbiased sample variance (Welford's update).
+pub fn mean_variance(samples: &[f64]) -> (f64, f64) {
+    let (mut m, mut s) = (0.0f64, 0.0f64);
+    for (i, &x) in samples.iter().enumerate() {
+        let d = x - m;
+        m += d / (i + 1) as f64;
+        s += d * (x - m);
+    }
+    let n = samples.len();
+    (m, if n > 1 { s / (n - 1) as f64 } else { 0.0 })
+}
+
+/// The empirical-Bernstein bound of Maurer & Pontil (2009, Theorem 4), two-sided: for n ≥ 2
+/// independent values in [a, b] with unbiased sample variance V,
+/// |mean − μ| ≤ sqrt(2V·ln(4/δ)/n) + 7(b − a)·ln(4/δ) / (3(n − 1)) with probability ≥ 1 − δ
+/// (the theorem's one-sided bound applied to each side at δ/2). It is tighter than Hoeffding's
+/// when the variance is small, as it is for ζ-margins concentrated near zero.
+pub fn empirical_bernstein(
+    samples: &[f64],
+    range: (f64, f64),
+    confidence: f64,
+) -> Result<Interval> {
+    let delta = delta_of(confidence)?;
+    check_samples(samples, range, 2)?;
+    let (mean, var) = mean_variance(samples);
+    let n = samples.len() as f64;
+    let l = (4.0 / delta).ln();
+    let half = (2.0 * var * l / n).sqrt() + 7.0 * (range.1 - range.0) * l / (3.0 * (n - 1.0));
+    let (lo, hi) = clip(mean, half, range);
+    Ok(Interval {
+        estimate: mean,
+        lo,
+        hi,
+        confidence,
+        method: "empirical-bernstein",
+        n: samples.len() as u64,
+    })
+}
+
+/// The state of a sequential test after an observation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Decision {
+    /// Not clear yet: observe more.
+    Continue,
+    /// H0 accepted: the violation rate is below `p1` (error ≤ about β if it is not).
+    Below,
+    /// H1 accepted: the violation rate is at least `p0` (error ≤ about α if it is not).
+    NotBelow,
+    /// The budget `max_n` ran out first.
+    Undecided,
+}
+
+/// Wald's (1945) sequential probability ratio test of H0: rate = p0 against H1: rate = p1
+/// (p0 < p1) on a stream of Bernoulli "violation" indicators. After n observations with k
+/// violations the log-likelihood ratio is Λ = k·ln(p1/p0) + (n − k)·ln((1 − p1)/(1 − p0)); the
+/// test stops with [`Decision::NotBelow`] once Λ ≥ ln((1 − β)/α) and with [`Decision::Below`]
+/// once Λ ≤ ln(β/(1 − α)). Wald's inequalities bound the realised error rates α′, β′ by
+/// α′ ≤ α/(1 − β), β′ ≤ β/(1 − α) and α′ + β′ ≤ α + β, for any rate at or beyond p0 / p1 the
+/// errors are smaller still (the test's operating characteristic is monotone). `max_n` truncates
+/// it: a test that has not decided by then says [`Decision::Undecided`].
+#[derive(Clone, Debug, Serialize)]
+pub struct Sprt {
+    pub p0: f64,
+    pub p1: f64,
+    pub alpha: f64,
+    pub beta: f64,
+    pub max_n: u64,
+    /// Observations and violations so far.
+    pub n: u64,
+    pub k: u64,
+    pub llr: f64,
+    pub decision: Decision,
+    #[serde(skip)]
+    step_violation: f64,
+    #[serde(skip)]
+    step_ok: f64,
+    #[serde(skip)]
+    upper: f64,
+    #[serde(skip)]
+    lower: f64,
+}
+
+impl Sprt {
+    pub fn new(p0: f64, p1: f64, alpha: f64, beta: f64, max_n: u64) -> Result<Sprt> {
+        if !(p0.is_finite() && p1.is_finite() && 0.0 < p0 && p0 < p1 && p1 < 1.0) {
+            return Err(Error::Usage(format!(
+                "p0, p1: need 0 < p0 < p1 < 1, got p0 = {p0}, p1 = {p1}"
+            )));
+        }
+        for (name, v) in [("alpha", alpha), ("beta", beta)] {
+            if !(v.is_finite() && 0.0 < v && v < 0.5) {
+                return Err(Error::Usage(format!("{name}: {v} is not in (0, 0.5)")));
+            }
+        }
+        if max_n == 0 {
+            return Err(Error::Usage("max_n: must be at least 1".into()));
+        }
+        Ok(Sprt {
+            p0,
+            p1,
+            alpha,
+            beta,
+            max_n,
+            n: 0,
+            k: 0,
+            llr: 0.0,
+            decision: Decision::Continue,
+            step_violation: (p1 / p0).ln(),
+            step_ok: ((1.0 - p1) / (1.0 - p0)).ln(),
+            upper: ((1.0 - beta) / alpha).ln(),
+            lower: (beta / (1.0 - alpha)).ln(),
+        })
+    }
+
+    /// The decision after `n` observations with `k` violations (the test is a function of the
+    /// counts alone).
+    pub fn decide(&self, n: u64, k: u64) -> Decision {
+        let llr = k as f64 * self.step_violation + (n - k) as f64 * self.step_ok;
+        if llr >= self.upper {
+            Decision::NotBelow
+        } else if llr <= self.lower {
+            Decision::Below
+        } else if n >= self.max_n {
+            Decision::Undecided
+        } else {
+            Decision::Continue
+        }
+    }
+
+    /// Feeds one indicator; once decided, further observations are ignored.
+    pub fn observe(&mut self, violation: bool) -> Decision {
+        if self.decision != Decision::Continue {
+            return self.decision;
+        }
+        self.n += 1;
+        self.k += violation as u64;
+        self.llr += if violation {
+            self.step_violation
+        } else {
+            self.step_ok
+        };
+        self.decision = self.decide(self.n, self.k);
+        self.decision
+    }
+
+    /// Wald's approximation to the expected number of observations at rate p (ignoring the
+    /// overshoot), with L(p) the probability of accepting H0 taken as 1 − α at p0, β at p1.
+    pub fn wald_asn(&self, p: f64, accept_below: f64) -> f64 {
+        let ez = p * self.step_violation + (1.0 - p) * self.step_ok;
+        (accept_below * self.lower + (1.0 - accept_below) * self.upper) / ez
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use statrs::function::factorial::ln_binomial;
+
+    /// P(X = k) for X ~ Binomial(n, p), by its formula (the brute-force peer of beta_reg).
+    fn pmf(k: u64, n: u64, p: f64) -> f64 {
+        if p == 0.0 {
+            return (k == 0) as u8 as f64;
+        }
+        if p == 1.0 {
+            return (k == n) as u8 as f64;
+        }
+        (ln_binomial(n, k) + k as f64 * p.ln() + (n - k) as f64 * (1.0 - p).ln()).exp()
+    }
+
+    fn close(a: f64, b: f64, tol: f64) {
+        assert!((a - b).abs() <= tol, "{a} vs {b} (tol {tol})");
+    }
+
+    /// Newcombe (1998), "Two-sided confidence intervals for the single proportion", Stat. Med.
+    /// 17:857–872, Table II: methods 3 (Wilson score) and 5 (Clopper–Pearson), 95%, to 4 places.
+    #[test]
+    fn newcombe_table_ii() {
+        let rows = [
+            (81, 263, (0.2553, 0.3662), (0.2527, 0.3676)),
+            (15, 148, (0.0624, 0.1605), (0.0578, 0.1617)),
+            (0, 20, (0.0, 0.1611), (0.0, 0.1684)),
+            (1, 29, (0.0061, 0.1718), (0.0009, 0.1776)),
+        ];
+        for (k, n, w, cp) in rows {
+            let wi = wilson(k, n, 0.95).unwrap();
+            close(wi.lo, w.0, 5e-5);
+            close(wi.hi, w.1, 5e-5);
+            let c = clopper_pearson(k, n, 0.95).unwrap();
+            close(c.lo, cp.0, 5e-5);
+            close(c.hi, cp.1, 5e-5);
+        }
+    }
+
+    /// The closed forms at the ends: k = 0 gives hi = 1 − (δ/2)^(1/n), k = n gives
+    /// lo = (δ/2)^(1/n); the one-sided k = 0 bound is 1 − δ^(1/n).
+    #[test]
+    fn closed_forms_at_the_ends() {
+        for n in [1u64, 2, 7, 50, 1000, 100_000] {
+            for conf in [0.9, 0.95, 0.999] {
+                let d: f64 = 1.0 - conf;
+                let c0 = clopper_pearson(0, n, conf).unwrap();
+                close(c0.hi, 1.0 - (d / 2.0).powf(1.0 / n as f64), 1e-12);
+                let cn = clopper_pearson(n, n, conf).unwrap();
+                close(cn.lo, (d / 2.0).powf(1.0 / n as f64), 1e-12);
+                let u = clopper_pearson_upper(0, n, conf).unwrap();
+                close(u.hi, 1.0 - d.powf(1.0 / n as f64), 1e-12);
+            }
+        }
+        close(normal_quantile(0.975), 1.959_963_984_540_054, 1e-12);
+    }
+
+    /// Each endpoint is where the binomial tail, summed term by term, equals δ/2.
+    #[test]
+    fn endpoints_solve_the_tail_equations_by_brute_force() {
+        for n in [1u64, 3, 10, 40, 120] {
+            for k in 0..=n {
+                let c = clopper_pearson(k, n, 0.95).unwrap();
+                if k > 0 {
+                    let tail: f64 = (k..=n).map(|j| pmf(j, n, c.lo)).sum();
+                    close(tail, 0.025, 1e-9);
+                }
+                if k < n {
+                    let tail: f64 = (0..=k).map(|j| pmf(j, n, c.hi)).sum();
+                    close(tail, 0.025, 1e-9);
+                }
+                let u = clopper_pearson_upper(k, n, 0.9).unwrap();
+                if k < n {
+                    let tail: f64 = (0..=k).map(|j| pmf(j, n, u.hi)).sum();
+                    close(tail, 0.1, 1e-9);
+                }
+            }
+        }
+    }
+
+    /// Exact coverage, by summing the binomial pmf over the outcomes whose interval contains p:
+    /// at least the confidence for every p on a grid, for Clopper–Pearson (two- and one-sided),
+    /// Hoeffding and empirical Bernstein on Bernoulli samples (whose sample variance depends on k
+    /// only). Wilson has no such guarantee and is left out.
+    #[test]
+    fn exact_coverage_on_a_grid() {
+        let conf = 0.9;
+        for n in [2u64, 5, 13, 30, 60] {
+            let cps: Vec<_> = (0..=n)
+                .map(|k| clopper_pearson(k, n, conf).unwrap())
+                .collect();
+            let ups: Vec<_> = (0..=n)
+                .map(|k| clopper_pearson_upper(k, n, conf).unwrap())
+                .collect();
+            let hs: Vec<_> = (0..=n)
+                .map(|k| hoeffding(k as f64 / n as f64, n, (0.0, 1.0), conf).unwrap())
+                .collect();
+            let ebs: Vec<_> = (0..=n)
+                .map(|k| {
+                    let s: Vec<f64> = (0..n).map(|i| (i < k) as u8 as f64).collect();
+                    empirical_bernstein(&s, (0.0, 1.0), conf).unwrap()
+                })
+                .collect();
+            for g in 0..=400 {
+                let p = g as f64 / 400.0;
+                for (name, set) in [
+                    ("cp", &cps),
+                    ("upper", &ups),
+                    ("hoeffding", &hs),
+                    ("eb", &ebs),
+                ] {
+                    let cov: f64 = (0..=n)
+                        .filter(|&k| set[k as usize].contains(p))
+                        .map(|k| pmf(k, n, p))
+                        .sum();
+                    assert!(cov >= conf - 1e-12, "{name} n={n} p={p}: coverage {cov}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn interval_order_and_nesting() {
+        for (k, n) in [(0u64, 10u64), (3, 10), (10, 10), (7, 1000)] {
+            let a = clopper_pearson(k, n, 0.9).unwrap();
+            let b = clopper_pearson(k, n, 0.99).unwrap();
+            assert!(b.lo <= a.lo && a.hi <= b.hi);
+            assert!(a.lo <= a.estimate && a.estimate <= a.hi);
+            let w = wilson(k, n, 0.95).unwrap();
+            assert!(w.lo <= w.estimate && w.estimate <= w.hi);
+        }
+        // Hoeffding by its formula: n = 100, [0, 1], 95%: sqrt(ln 40 / 200).
+        let h = hoeffding(0.5, 100, (0.0, 1.0), 0.95).unwrap();
+        close(h.hi - 0.5, (40f64.ln() / 200.0).sqrt(), 1e-15);
+        // Empirical Bernstein by its formula.
+        let s = [0.0, 0.1, 0.2, 0.3, 0.4];
+        let e = empirical_bernstein(&s, (0.0, 1.0), 0.9).unwrap();
+        let l = 40f64.ln();
+        let half = (2.0 * 0.025 * l / 5.0).sqrt() + 7.0 * l / 12.0;
+        close(e.estimate, 0.2, 1e-15);
+        close(e.hi, (0.2 + half).min(1.0), 1e-12);
+        assert_eq!(e.lo, 0.0);
+    }
+
+    #[test]
+    fn bad_inputs_name_the_parameter() {
+        let msg = |r: Result<Interval>| r.unwrap_err().to_string();
+        assert!(msg(clopper_pearson(3, 2, 0.9)).starts_with("k:"));
+        assert!(msg(clopper_pearson(0, 0, 0.9)).starts_with("n:"));
+        assert!(msg(wilson(1, 2, 1.0)).starts_with("confidence:"));
+        assert!(msg(hoeffding(2.0, 5, (0.0, 1.0), 0.9)).starts_with("mean:"));
+        assert!(msg(hoeffding(0.5, 5, (1.0, 0.0), 0.9)).starts_with("range:"));
+        assert!(msg(empirical_bernstein(&[0.5], (0.0, 1.0), 0.9)).starts_with("samples:"));
+        assert!(msg(empirical_bernstein(&[0.5, 1.5], (0.0, 1.0), 0.9)).starts_with("samples[1]:"));
+        assert!(
+            msg(empirical_bernstein(&[0.5, f64::NAN], (0.0, 1.0), 0.9)).starts_with("samples[1]:")
+        );
+        assert!(Sprt::new(0.1, 0.05, 0.05, 0.05, 10).is_err());
+        assert!(Sprt::new(0.0, 0.05, 0.05, 0.05, 10).is_err());
+        assert!(Sprt::new(0.01, 0.05, 0.6, 0.05, 10).is_err());
+        assert!(Sprt::new(0.01, 0.05, 0.05, 0.05, 0).is_err());
+    }
+
+    /// The exact operating characteristic of the SPRT, by dynamic programming over (n, k): the
+    /// probabilities of each decision and the expected sample size at rate p.
+    fn exact_oc(t: &Sprt, p: f64) -> (f64, f64, f64, f64) {
+        let (mut below, mut not_below, mut undecided, mut asn) = (0.0, 0.0, 0.0, 0.0);
+        // alive[j]: P(still going after n observations with lo + j violations); only a narrow
+        // band of k is still undecided at any n, so the window stays a few entries wide.
+        let (mut lo, mut alive) = (0u64, vec![1.0f64]);
+        for n in 1..=t.max_n {
+            let mut next = vec![0.0f64; alive.len() + 1];
+            for (j, &m) in alive.iter().enumerate() {
+                next[j] += m * (1.0 - p);
+                next[j + 1] += m * p;
+            }
+            for (j, m) in next.iter_mut().enumerate() {
+                let d = t.decide(n, lo + j as u64);
+                if *m == 0.0 || d == Decision::Continue {
+                    continue;
+                }
+                asn += *m * n as f64;
+                match d {
+                    Decision::Below => below += *m,
+                    Decision::NotBelow => not_below += *m,
+                    _ => undecided += *m,
+                }
+                *m = 0.0;
+            }
+            let first = next.iter().position(|&m| m != 0.0);
+            let Some(first) = first else { break };
+            let last = next.iter().rposition(|&m| m != 0.0).unwrap();
+            lo += first as u64;
+            alive = next[first..=last].to_vec();
+        }
+        (below, not_below, undecided, asn)
+    }
+
+    /// Wald's inequalities on the realised error rates, checked exactly, and Wald's identity
+    /// E[Λ_N] = E[N]·E[z] as a check of the computation itself.
+    #[test]
+    fn sprt_error_rates_meet_walds_bounds() {
+        for (p0, p1, a, b) in [
+            (0.01, 0.05, 0.05, 0.05),
+            (0.05, 0.1, 0.01, 0.05),
+            (0.001, 0.01, 0.05, 0.1),
+        ] {
+            let t = Sprt::new(p0, p1, a, b, 100_000).unwrap();
+            let (below0, not0, und0, asn0) = exact_oc(&t, p0);
+            let (below1, not1, und1, _) = exact_oc(&t, p1);
+            assert!(und0 < 1e-9 && und1 < 1e-9, "truncation mass {und0} {und1}");
+            let (alpha_r, beta_r) = (not0, below1);
+            assert!(alpha_r <= a / (1.0 - b) + 1e-12, "{alpha_r}");
+            assert!(beta_r <= b / (1.0 - a) + 1e-12, "{beta_r}");
+            assert!(alpha_r + beta_r <= a + b + 1e-12);
+            close(below0 + not0 + und0, 1.0, 1e-9);
+            close(below1 + not1 + und1, 1.0, 1e-9);
+            // Monotone OC: a rate beyond p1 is declared "below" even less often.
+            let (below_far, ..) = exact_oc(&t, (2.0 * p1).min(0.9));
+            assert!(below_far <= beta_r + 1e-12);
+            // Wald's approximate ASN is below the exact one (the overshoot is ignored).
+            let wald = t.wald_asn(p0, 1.0 - a);
+            assert!(wald <= asn0 * 1.0001, "{wald} vs {asn0}");
+            assert!(asn0 <= wald * 1.5 + 50.0, "{wald} vs {asn0}");
+        }
+    }
+
+    #[test]
+    fn sprt_stops_as_soon_as_it_is_clear() {
+        // p0 = 0.01, p1 = 0.05: no violations at all accept "below" at the first n with
+        // n·ln(0.95/0.99) ≤ ln(β/(1 − α)).
+        let mut t = Sprt::new(0.01, 0.05, 0.05, 0.05, 10_000).unwrap();
+        let need = ((0.05f64 / 0.95).ln() / (0.95f64 / 0.99).ln()).ceil() as u64;
+        for i in 1..need {
+            assert_eq!(t.observe(false), Decision::Continue, "at {i}");
+        }
+        assert_eq!(t.observe(false), Decision::Below);
+        assert_eq!(t.n, need);
+        // Ignored once decided.
+        assert_eq!(t.observe(true), Decision::Below);
+        assert_eq!(t.n, need);
+        // Violations one after another: "not below" after ceil(ln(19)/ln 5) of them.
+        let mut t = Sprt::new(0.01, 0.05, 0.05, 0.05, 10_000).unwrap();
+        let mut n = 0;
+        while t.observe(true) == Decision::Continue {
+            n += 1;
+        }
+        assert_eq!(n + 1, ((0.95f64 / 0.05).ln() / 5f64.ln()).ceil() as u64);
+        // Truncation.
+        let mut t = Sprt::new(0.01, 0.02, 0.01, 0.01, 3).unwrap();
+        t.observe(false);
+        t.observe(false);
+        assert_eq!(t.observe(false), Decision::Undecided);
+    }
+}
