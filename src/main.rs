@@ -28,6 +28,12 @@ enum Format {
 }
 
 #[derive(Clone, Copy, ValueEnum)]
+enum RolloutActionsArg {
+    Mean,
+    Sample,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
 enum Reading {
     /// States occurring as first components of dataset tuples.
     First,
@@ -244,6 +250,65 @@ enum Command {
         device: String,
         #[arg(long, value_enum, default_value = "md")]
         format: Format,
+    },
+    /// The statistical certificate of a checkpoint (needs `--features sim,deep`): Definitions 1–3,
+    /// Theorem 1's proved variant, Lemma 2 and Proposition 3 estimated on a dataset and the
+    /// simulator, each with a confidence interval. Exit 0 when reliability (Def. 2) and the
+    /// Lyapunov conditions (Def. 3) are both supported, 1 otherwise, 2 on bad input.
+    Certify {
+        checkpoint: PathBuf,
+        /// A D4RL-layout file with infos/qpos and infos/qvel (e.g. the training set).
+        #[arg(long)]
+        dataset: PathBuf,
+        /// The threshold c of Definition 1 (default: a quantile, see --quantile).
+        #[arg(long, conflicts_with = "quantile")]
+        threshold: Option<f64>,
+        /// c = this quantile of ζ(s,π) over --calibration dataset states.
+        #[arg(long, default_value_t = 0.9)]
+        quantile: f64,
+        #[arg(long, default_value_t = 2000)]
+        calibration: usize,
+        /// Dataset states for Definitions 1 and 3.
+        #[arg(long, default_value_t = 10_000)]
+        states: usize,
+        /// m: actions drawn from π per state for Definition 3 (2).
+        #[arg(long, default_value_t = 10)]
+        actions: usize,
+        /// Monte Carlo actions per ζ(s,π).
+        #[arg(long, default_value_t = 10)]
+        zeta_samples: usize,
+        /// N: rollouts from dataset states in G (Definition 2).
+        #[arg(long, default_value_t = 100)]
+        rollouts: usize,
+        /// H: steps per rollout (at most 1000).
+        #[arg(long, default_value_t = 1000)]
+        horizon: usize,
+        /// Visited states at which the closed-loop decrease is checked.
+        #[arg(long, default_value_t = 1000)]
+        closed_loop_states: usize,
+        /// Perturb the rollouts: a Table 5 level (1, 2, 3) of the environment, or SCALE:INTERVAL.
+        #[arg(long)]
+        perturb: Option<String>,
+        /// Rollout actions: tanh(mean) (the deployed policy) or samples of π.
+        #[arg(long, value_enum, default_value = "mean")]
+        rollout_actions: RolloutActionsArg,
+        #[arg(long, default_value_t = 0.95)]
+        confidence: f64,
+        /// p: the violation rate a "for all" claim tolerates.
+        #[arg(long, default_value_t = 0.05)]
+        rate: f64,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, default_value = "cpu")]
+        device: String,
+        /// libtorch's intra-op threads (default: libtorch's own choice).
+        #[arg(long)]
+        threads: Option<i32>,
+        #[arg(long, value_enum, default_value = "md")]
+        format: Format,
+        /// Write the report here (atomically) instead of standard output.
+        #[arg(long)]
+        output: Option<PathBuf>,
     },
     /// Online SAC for behaviour policies (needs `--features sim,deep`).
     Sac {
@@ -516,9 +581,10 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
     match cli.command {
         Command::Env { command } => env_command(command),
         Command::Deep { command } => deep_command(command),
-        c @ (Command::Train { .. } | Command::Eval { .. } | Command::Sac { .. }) => {
-            train_command(c)
-        }
+        c @ (Command::Train { .. }
+        | Command::Eval { .. }
+        | Command::Certify { .. }
+        | Command::Sac { .. }) => train_command(c),
         Command::Experiment { command } => experiment_command(command),
         Command::Dataset {
             command: c @ DatasetCommand::Collect { .. },
@@ -1296,6 +1362,29 @@ fn resolve_dataset(env: &str, dataset: &str) -> anyhow::Result<PathBuf> {
     )
 }
 
+/// `--perturb`: a Table 5 level (1 weakest … 3) of `kind`, or `SCALE:INTERVAL`.
+#[cfg(all(feature = "deep", feature = "sim"))]
+fn parse_perturbation(p: &str, kind: luc::sim::Kind) -> anyhow::Result<(f64, usize)> {
+    let levels = luc::sim::Perturbed::table5(kind);
+    if let Ok(l) = p.parse::<usize>() {
+        return match l {
+            1..=3 => Ok(levels[l - 1]),
+            _ => anyhow::bail!(
+                "--perturb {p}: a Table 5 level is 1, 2 or 3 (or give SCALE:INTERVAL)"
+            ),
+        };
+    }
+    let parsed = p
+        .split_once(':')
+        .and_then(|(a, b)| Some((a.parse::<f64>().ok()?, b.parse::<usize>().ok()?)));
+    match parsed {
+        Some((s, i)) if s.is_finite() && s >= 0.0 && i >= 1 => Ok((s, i)),
+        _ => anyhow::bail!(
+            "--perturb {p}: expected a Table 5 level (1, 2, 3) or SCALE:INTERVAL with SCALE ≥ 0 and INTERVAL ≥ 1"
+        ),
+    }
+}
+
 /// `--threads N`: libtorch's intra-op threads (at least 1); none leaves libtorch's own choice.
 #[cfg(all(feature = "deep", feature = "sim"))]
 fn set_threads(threads: Option<i32>) -> anyhow::Result<()> {
@@ -1417,6 +1506,92 @@ fn train_command(c: Command) -> anyhow::Result<u8> {
                 );
             }
             Ok(0)
+        }
+        Command::Certify {
+            checkpoint,
+            dataset,
+            threshold,
+            quantile,
+            calibration,
+            states,
+            actions,
+            zeta_samples,
+            rollouts,
+            horizon,
+            closed_loop_states,
+            perturb,
+            rollout_actions,
+            confidence,
+            rate,
+            seed,
+            device,
+            threads,
+            format,
+            output,
+        } => {
+            use luc::certificate::deep::{self, RolloutActions, Settings, Source, Threshold};
+            set_threads(threads)?;
+            let dev = luc::deep::device(&device)?;
+            let ck = checkpoint.display().to_string();
+            let bytes = std::fs::read(&checkpoint).map_err(|e| anyhow::anyhow!("{ck}: {e}"))?;
+            let (agent, meta) = train::load_checkpoint(&checkpoint, dev)?;
+            let kind = luc::sim::Kind::parse(&meta.config.env)
+                .ok_or_else(|| anyhow::anyhow!("{ck}: env `{}` unknown", meta.config.env))?;
+            let perturbation = match perturb.as_deref() {
+                None => None,
+                Some(p) => Some(parse_perturbation(p, kind)?),
+            };
+            let settings = Settings {
+                threshold: match threshold {
+                    Some(c) => Threshold::Given(c),
+                    None => Threshold::Quantile(quantile),
+                },
+                states,
+                calibration,
+                actions,
+                zeta_samples,
+                rollouts,
+                horizon,
+                closed_loop_states,
+                perturbation,
+                rollout_actions: match rollout_actions {
+                    RolloutActionsArg::Mean => RolloutActions::Mean,
+                    RolloutActionsArg::Sample => RolloutActions::Sample,
+                },
+                confidence,
+                tolerated_rate: rate,
+                seed,
+                worst: 5,
+            };
+            settings.validate()?;
+            let file = dataset.display().to_string();
+            let data = luc::data::h5::read_d4rl(&dataset)?;
+            let fp = train::fingerprint(&data);
+            let source = Source {
+                checkpoint: ck.clone(),
+                checkpoint_hash: train::file_hash(&bytes),
+                algo: meta.config.algo.name().to_string(),
+                env: meta.config.env.clone(),
+                task: meta.config.task.clone(),
+                preset: meta.config.preset.clone(),
+                train_seed: meta.config.seed,
+                updates: meta.step,
+                num_qs: meta.config.num_qs,
+                dataset: file.clone(),
+                dataset_rows: data.len(),
+                trained_on_this_dataset: fp == meta.dataset.fingerprint,
+                dataset_fingerprint: fp,
+            };
+            let cert = deep::certify(&agent, source, &data, &file, &settings, true)?;
+            let text = match format {
+                Format::Json => serde_json::to_string_pretty(&cert)? + "\n",
+                Format::Md => deep::markdown(&cert),
+            };
+            match &output {
+                Some(p) => write_atomic(p, text.as_bytes())?,
+                None => print!("{text}"),
+            }
+            Ok(cert.summary["exit_code"].as_u64().unwrap_or(1) as u8)
         }
         Command::Eval {
             checkpoint,

@@ -295,6 +295,122 @@ fn bad_input_is_named() {
     assert!(text(&o).contains("luc.beta"), "{}", text(&o));
 }
 
+/// `luc certify` on a small trained checkpoint: a report with every claim id and an interval per
+/// rate, written atomically with `--output`, the same report for the same seed, the exit code of
+/// its summary, and bad options named with exit 2.
+#[test]
+fn certify_reports_every_claim_with_intervals() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dataset(dir.path());
+    let cfg = config(dir.path(), "luc", 100, |_| {});
+    let out = dir.path().join("run");
+    let o = train(&cfg, &data, &out, &[]);
+    assert!(o.status.success(), "{}", text(&o));
+    let ck = out.join("checkpoint.safetensors");
+    let report = dir.path().join("cert.json");
+    let args = |extra: &[&str]| {
+        let mut a = vec![
+            "certify".to_string(),
+            ck.display().to_string(),
+            "--dataset".into(),
+            data.display().to_string(),
+            "--states".into(),
+            "200".into(),
+            "--rollouts".into(),
+            "10".into(),
+            "--horizon".into(),
+            "40".into(),
+            "--closed-loop-states".into(),
+            "50".into(),
+            "--perturb".into(),
+            "3".into(),
+            "--threads".into(),
+            "1".into(),
+        ];
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    let run = |a: Vec<String>| {
+        let r: Vec<&str> = a.iter().map(|s| s.as_str()).collect();
+        luc(&r)
+    };
+    let o = run(args(&[
+        "--format",
+        "json",
+        "--output",
+        report.to_str().unwrap(),
+    ]));
+    let code = o.status.code();
+    assert!(code == Some(0) || code == Some(1), "{}", text(&o));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(v["format"], "luc-deep-certificate/1");
+    assert_eq!(v["summary"]["exit_code"].as_i64().map(|c| c as i32), code);
+    assert_eq!(v["source"]["trained_on_this_dataset"], true);
+    assert_eq!(v["source"]["updates"], 100);
+    assert_eq!(
+        v["settings"]["perturbation"],
+        serde_json::json!([0.05, 100])
+    );
+    for id in [
+        "def1.region",
+        "def3.cond1",
+        "def3.cond2",
+        "def3.lyapunov",
+        "def2.reliable",
+        "def2.recovery",
+        "thm1.reachable",
+        "lemma2.identity",
+        "prop3.bound",
+    ] {
+        let c = &v["claims"][id];
+        assert!(c.is_object(), "{id} missing");
+        if c["status"] != "not_applicable" && id != "lemma2.identity" {
+            let iv = &c["interval"];
+            let (lo, hi) = (iv["lo"].as_f64().unwrap(), iv["hi"].as_f64().unwrap());
+            let e = c["estimate"].as_f64().unwrap();
+            assert!(lo <= e && e <= hi && iv["confidence"] == 0.95, "{id}: {c}");
+        }
+    }
+    // Seeded: the same command gives the same claims.
+    let o = run(args(&["--format", "json"]));
+    let w: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["claims"], w["claims"]);
+    // Markdown for a person, the verdict table first.
+    let o = run(args(&[]));
+    let md = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(
+        md.contains("| claim | estimate | interval | verdict |"),
+        "{md}"
+    );
+    for (extra, want) in [
+        (vec!["--perturb", "7"], "--perturb 7"),
+        (vec!["--perturb", "0.1:0"], "--perturb 0.1:0"),
+        (vec!["--states", "0"], "--states 0"),
+        (vec!["--horizon", "5000"], "--horizon 5000"),
+        (vec!["--quantile", "1.5"], "--quantile 1.5"),
+    ] {
+        let mut a = vec![
+            "certify",
+            ck.to_str().unwrap(),
+            "--dataset",
+            data.to_str().unwrap(),
+        ];
+        a.extend(&extra);
+        let o = luc(&a);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {}", text(&o));
+        assert!(text(&o).contains(want), "{extra:?}: {}", text(&o));
+    }
+    let o = luc(&[
+        "certify",
+        ck.to_str().unwrap(),
+        "--dataset",
+        "/nonexistent.hdf5",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).contains("/nonexistent.hdf5"), "{}", text(&o));
+}
+
 #[test]
 fn online_sac_writes_behaviour_policies_and_every_kind_is_collected() {
     let dir = tempfile::tempdir().unwrap();

@@ -11,6 +11,8 @@
 //! | `prop3.bound` | Prop. 3's bound (Eq. 78–81), under the paper's hypothesis |
 //! | `prop1.existence` | Prop. 1, coverage ⇒ a reliable policy exists |
 
+#[cfg(all(feature = "sim", feature = "deep"))]
+pub mod deep;
 pub mod markdown;
 pub mod stats;
 

@@ -79,16 +79,26 @@ pub struct Buffer {
     pub dataset: DatasetRef,
 }
 
-fn fnv(h: &mut u64, words: impl Iterator<Item = u32>) {
-    for w in words {
-        for b in w.to_le_bytes() {
-            *h ^= b as u64;
-            *h = h.wrapping_mul(0x100_0000_01b3);
-        }
+fn fnv_bytes(h: &mut u64, bytes: impl Iterator<Item = u8>) {
+    for b in bytes {
+        *h ^= b as u64;
+        *h = h.wrapping_mul(0x100_0000_01b3);
     }
 }
 
-fn fingerprint(d: &D4rlArrays) -> String {
+fn fnv(h: &mut u64, words: impl Iterator<Item = u32>) {
+    fnv_bytes(h, words.flat_map(u32::to_le_bytes));
+}
+
+/// FNV-1a (64-bit) of a file's bytes, as 16 hex digits (the checkpoint hash of a certificate).
+pub fn file_hash(bytes: &[u8]) -> String {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    fnv_bytes(&mut h, bytes.iter().copied());
+    format!("{h:016x}")
+}
+
+/// The dataset fingerprint a checkpoint records ([`DatasetRef::fingerprint`]).
+pub fn fingerprint(d: &D4rlArrays) -> String {
     let mut h = 0xcbf2_9ce4_8422_2325u64;
     fnv(&mut h, d.observations.iter().map(|x| x.to_bits()));
     fnv(&mut h, d.actions.iter().map(|x| x.to_bits()));

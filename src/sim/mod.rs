@@ -481,6 +481,15 @@ impl Perturbed {
         self.env.reset(seed)
     }
 
+    /// Starts an episode from `(qpos, qvel)` ([`Env::restore`]), e.g. a dataset state, and returns
+    /// its observation; the perturbation clock restarts (the noise stream goes on).
+    pub fn restore(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<Vec<f64>> {
+        self.env.restore(qpos, qvel)?;
+        self.t = 0;
+        self.events.clear();
+        Ok(self.env.observation())
+    }
+
     /// Steps the environment; after every `interval`-th step the state is perturbed and the
     /// returned observation is the perturbed one.
     pub fn step(&mut self, action: &[f64]) -> Result<Step> {
