@@ -304,11 +304,13 @@ enum Command {
         /// libtorch's intra-op threads (default: libtorch's own choice).
         #[arg(long)]
         threads: Option<i32>,
+        /// What goes to standard output.
         #[arg(long, value_enum, default_value = "md")]
         format: Format,
-        /// Write the report here (atomically) instead of standard output.
+        /// Also write report.json, report.md and the SVG plots (zeta-rollouts.svg,
+        /// zeta-dataset.svg, first-exit.svg) into this directory, each atomically.
         #[arg(long)]
-        output: Option<PathBuf>,
+        out: Option<PathBuf>,
     },
     /// Online SAC for behaviour policies (needs `--features sim,deep`).
     Sac {
@@ -1527,7 +1529,7 @@ fn train_command(c: Command) -> anyhow::Result<u8> {
             device,
             threads,
             format,
-            output,
+            out,
         } => {
             use luc::certificate::deep::{self, RolloutActions, Settings, Source, Threshold};
             set_threads(threads)?;
@@ -1583,13 +1585,20 @@ fn train_command(c: Command) -> anyhow::Result<u8> {
                 dataset_fingerprint: fp,
             };
             let cert = deep::certify(&agent, source, &data, &file, &settings, true)?;
-            let text = match format {
-                Format::Json => serde_json::to_string_pretty(&cert)? + "\n",
-                Format::Md => deep::markdown(&cert),
-            };
-            match &output {
-                Some(p) => write_atomic(p, text.as_bytes())?,
-                None => print!("{text}"),
+            let json = serde_json::to_string_pretty(&cert)? + "\n";
+            let md = deep::markdown(&cert);
+            if let Some(dir) = &out {
+                std::fs::create_dir_all(dir)
+                    .map_err(|e| anyhow::anyhow!("--out {}: {e}", dir.display()))?;
+                write_atomic(&dir.join("report.json"), json.as_bytes())?;
+                write_atomic(&dir.join("report.md"), md.as_bytes())?;
+                for (name, svg) in deep::svgs(&cert)? {
+                    write_atomic(&dir.join(name), svg.as_bytes())?;
+                }
+            }
+            match format {
+                Format::Json => print!("{json}"),
+                Format::Md => print!("{md}"),
             }
             Ok(cert.summary["exit_code"].as_u64().unwrap_or(1) as u8)
         }

@@ -307,7 +307,8 @@ fn certify_reports_every_claim_with_intervals() {
     let o = train(&cfg, &data, &out, &[]);
     assert!(o.status.success(), "{}", text(&o));
     let ck = out.join("checkpoint.safetensors");
-    let report = dir.path().join("cert.json");
+    let report_dir = dir.path().join("cert");
+    let report = report_dir.join("report.json");
     let args = |extra: &[&str]| {
         let mut a = vec![
             "certify".to_string(),
@@ -345,6 +346,25 @@ fn certify_reports_every_claim_with_intervals() {
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     assert_eq!(v["format"], "luc-deep-certificate/1");
+    assert_eq!(
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()["claims"],
+        v["claims"]
+    );
+    for f in [
+        "report.md",
+        "zeta-rollouts.svg",
+        "zeta-dataset.svg",
+        "first-exit.svg",
+    ] {
+        let t = std::fs::read_to_string(report_dir.join(f)).unwrap();
+        assert!(t.len() > 100, "{f}");
+        if f.ends_with(".svg") {
+            assert!(
+                t.starts_with("<svg") && t.trim_end().ends_with("</svg>"),
+                "{f}"
+            );
+        }
+    }
     assert_eq!(v["summary"]["exit_code"].as_i64().map(|c| c as i32), code);
     assert_eq!(v["source"]["trained_on_this_dataset"], true);
     assert_eq!(v["source"]["updates"], 100);
@@ -409,6 +429,69 @@ fn certify_reports_every_claim_with_intervals() {
     ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o).contains("/nonexistent.hdf5"), "{}", text(&o));
+}
+
+/// Every float of `v` to 4 significant digits, so that the snapshot shows the report's numbers
+/// without the last bits of libtorch's and MuJoCo's arithmetic.
+fn round_floats(v: &mut serde_json::Value) {
+    match v {
+        serde_json::Value::Number(n) if n.is_f64() => {
+            let x = n.as_f64().unwrap();
+            if x != 0.0 {
+                let e = 10f64.powi(3 - x.abs().log10().floor() as i32);
+                *v = serde_json::json!((x * e).round() / e);
+            }
+        }
+        serde_json::Value::Array(a) => a.iter_mut().for_each(round_floats),
+        serde_json::Value::Object(o) => o.values_mut().for_each(round_floats),
+        _ => {}
+    }
+}
+
+/// The report of the committed tiny checkpoint (`fixtures/deep/tiny-luc-hopper.safetensors`: LUC,
+/// K = 3, 2 × 32, 100 updates on the committed 400-row random hopper dataset), deterministic for
+/// its seed: the insta snapshot of `luc certify`.
+#[test]
+fn the_tiny_checkpoints_certificate_is_the_snapshot() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let o = Command::new(env!("CARGO_BIN_EXE_luc"))
+        .current_dir(root)
+        .args([
+            "certify",
+            "fixtures/deep/tiny-luc-hopper.safetensors",
+            "--dataset",
+            "fixtures/deep/tiny-hopper-random.hdf5",
+            "--states",
+            "200",
+            "--calibration",
+            "100",
+            "--actions",
+            "4",
+            "--zeta-samples",
+            "4",
+            "--rollouts",
+            "8",
+            "--horizon",
+            "60",
+            "--closed-loop-states",
+            "40",
+            "--perturb",
+            "0.05:10",
+            "--seed",
+            "11",
+            "--threads",
+            "1",
+            "--format",
+            "json",
+        ])
+        .output()
+        .unwrap();
+    assert!(matches!(o.status.code(), Some(0 | 1)), "{}", text(&o));
+    let mut v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    v.as_object_mut().unwrap().remove("timings");
+    assert_eq!(v["source"]["trained_on_this_dataset"], true);
+    round_floats(&mut v);
+    insta::assert_json_snapshot!("tiny-luc-hopper-certificate", v);
 }
 
 #[test]
