@@ -338,8 +338,8 @@ fn certify_reports_every_claim_with_intervals() {
     let o = run(args(&[
         "--format",
         "json",
-        "--output",
-        report.to_str().unwrap(),
+        "--out",
+        report_dir.to_str().unwrap(),
     ]));
     let code = o.status.code();
     assert!(code == Some(0) || code == Some(1), "{}", text(&o));
