@@ -27,6 +27,63 @@ enum Format {
     Json,
 }
 
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// Table 2 (App. B.3): each checkpoint without perturbation and under its environment's
+    /// Table 5 state perturbations; one row per level, one column per agent.
+    Ood {
+        /// Checkpoints, as PATH or NAME=PATH (default name: ALGO-sSEED).
+        #[arg(required = true)]
+        checkpoints: Vec<String>,
+        /// Table 5 levels, 0 meaning none.
+        #[arg(long, default_value = "0,1,2,3", value_delimiter = ',')]
+        levels: Vec<usize>,
+        #[command(flatten)]
+        common: BenchArgs,
+    },
+    /// App. B.1: RORL's observation attacks at each budget ε (ε = 0: none).
+    Attack {
+        #[arg(required = true)]
+        checkpoints: Vec<String>,
+        #[arg(long, value_enum)]
+        mode: AttackArg,
+        /// Budgets ε (the box |δ_d| ≤ ε·σ_d, σ the dataset's observation std).
+        #[arg(long, default_value = "0,0.05,0.1,0.15,0.2", value_delimiter = ',')]
+        eps: Vec<f64>,
+        #[command(flatten)]
+        common: BenchArgs,
+    },
+}
+
+#[derive(clap::Args)]
+struct BenchArgs {
+    /// Episodes per agent and condition (episode k resets with seed SEED + k for every agent).
+    #[arg(long, default_value_t = 10)]
+    episodes: usize,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[arg(long, default_value = "cpu")]
+    device: String,
+    /// libtorch's intra-op threads (default: libtorch's own choice).
+    #[arg(long)]
+    threads: Option<i32>,
+    /// What goes to standard output: the table (md) or every evaluation (json).
+    #[arg(long, value_enum, default_value = "md")]
+    format: Format,
+    /// Also write table.md, table.json, episodes.csv and table.svg here, each atomically.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum AttackArg {
+    Random,
+    #[value(name = "action_diff", alias = "action-diff")]
+    ActionDiff,
+    #[value(name = "min_Q", alias = "min-q")]
+    MinQ,
+}
+
 #[derive(Clone, Copy, ValueEnum)]
 enum RolloutActionsArg {
     Mean,
@@ -312,6 +369,11 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// The paper's robustness experiments on checkpoints (needs `--features sim,deep`).
+    Bench {
+        #[command(subcommand)]
+        command: BenchCommand,
+    },
     /// Online SAC for behaviour policies (needs `--features sim,deep`).
     Sac {
         #[command(subcommand)]
@@ -586,6 +648,7 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
         c @ (Command::Train { .. }
         | Command::Eval { .. }
         | Command::Certify { .. }
+        | Command::Bench { .. }
         | Command::Sac { .. }) => train_command(c),
         Command::Experiment { command } => experiment_command(command),
         Command::Dataset {
@@ -1364,6 +1427,11 @@ fn resolve_dataset(env: &str, dataset: &str) -> anyhow::Result<PathBuf> {
     )
 }
 
+/// The rows of a `luc bench` table, from the agents' environment.
+#[cfg(all(feature = "deep", feature = "sim"))]
+type RowsOf =
+    Box<dyn Fn(luc::sim::Kind) -> anyhow::Result<Vec<(String, luc::deep::train::Conditions)>>>;
+
 /// `--perturb`: a Table 5 level (1 weakest … 3) of `kind`, or `SCALE:INTERVAL`.
 #[cfg(all(feature = "deep", feature = "sim"))]
 fn parse_perturbation(p: &str, kind: luc::sim::Kind) -> anyhow::Result<(f64, usize)> {
@@ -1506,6 +1574,127 @@ fn train_command(c: Command) -> anyhow::Result<u8> {
                     e.std_normalized,
                     e.returns.len()
                 );
+            }
+            Ok(0)
+        }
+        Command::Bench { command } => {
+            use luc::deep::bench::{self, Attack};
+            use luc::deep::train::Conditions;
+            let (name, checkpoints, common, rows_of): (&str, Vec<String>, BenchArgs, RowsOf) =
+                match command {
+                    BenchCommand::Ood {
+                        checkpoints,
+                        levels,
+                        common,
+                    } => {
+                        let seed = common.seed;
+                        (
+                            "ood",
+                            checkpoints,
+                            common,
+                            Box::new(move |kind| {
+                                let t5 = luc::sim::Perturbed::table5(kind);
+                                levels
+                                    .iter()
+                                    .map(|&l| match l {
+                                        0 => Ok(("none".to_string(), Conditions::default())),
+                                        1..=3 => {
+                                            let (sc, iv) = t5[l - 1];
+                                            Ok((
+                                                format!("level {l}: {sc} every {iv} steps"),
+                                                Conditions {
+                                                    perturbation: Some((sc, iv)),
+                                                    perturb_seed: luc::deep::agent::step_seed(
+                                                        seed, l as u64,
+                                                    ),
+                                                    ..Conditions::default()
+                                                },
+                                            ))
+                                        }
+                                        _ => anyhow::bail!(
+                                            "--levels {l}: a Table 5 level is 1, 2 or 3 (0: none)"
+                                        ),
+                                    })
+                                    .collect()
+                            }),
+                        )
+                    }
+                    BenchCommand::Attack {
+                        checkpoints,
+                        mode,
+                        eps,
+                        common,
+                    } => {
+                        let attack = match mode {
+                            AttackArg::Random => Attack::Random,
+                            AttackArg::ActionDiff => Attack::ActionDiff,
+                            AttackArg::MinQ => Attack::MinQ,
+                        };
+                        let seed = common.seed;
+                        (
+                            "attack",
+                            checkpoints,
+                            common,
+                            Box::new(move |_| {
+                                eps.iter()
+                                    .enumerate()
+                                    .map(|(i, &e)| {
+                                        if !(e.is_finite() && e >= 0.0) {
+                                            anyhow::bail!("--eps {e}: must be finite and ≥ 0");
+                                        }
+                                        Ok(if e == 0.0 {
+                                            ("ε = 0 (no attack)".to_string(), Conditions::default())
+                                        } else {
+                                            (
+                                                format!("{} ε = {e}", attack.name()),
+                                                Conditions {
+                                                    attack: Some((attack, e)),
+                                                    attack_seed: luc::deep::agent::step_seed(
+                                                        seed, i as u64,
+                                                    ),
+                                                    ..Conditions::default()
+                                                },
+                                            )
+                                        })
+                                    })
+                                    .collect()
+                            }),
+                        )
+                    }
+                };
+            set_threads(common.threads)?;
+            let dev = luc::deep::device(&common.device)?;
+            let mut agents = Vec::new();
+            for c in &checkpoints {
+                let (label, path) = match c.split_once('=') {
+                    Some((n, p)) if !n.is_empty() => (Some(n.to_string()), p.to_string()),
+                    _ => (None, c.clone()),
+                };
+                let (agent, meta) = train::load_checkpoint(Path::new(&path), dev)?;
+                let label = label.unwrap_or_else(|| {
+                    format!("{}-s{}", meta.config.algo.name(), meta.config.seed)
+                });
+                agents.push((label, agent));
+            }
+            let kind = luc::sim::Kind::parse(&agents[0].1.cfg.env)
+                .ok_or_else(|| anyhow::anyhow!("env `{}` unknown", agents[0].1.cfg.env))?;
+            let rows = rows_of(kind)?;
+            let refs: Vec<(String, &luc::deep::agent::Agent)> =
+                agents.iter().map(|(n, a)| (n.clone(), a)).collect();
+            let table = bench::run(name, &refs, &rows, common.episodes, common.seed)?;
+            let json = serde_json::to_string_pretty(&table)? + "\n";
+            let md = table.markdown();
+            if let Some(dir) = &common.out {
+                std::fs::create_dir_all(dir)
+                    .map_err(|e| anyhow::anyhow!("--out {}: {e}", dir.display()))?;
+                write_atomic(&dir.join("table.md"), md.as_bytes())?;
+                write_atomic(&dir.join("table.json"), json.as_bytes())?;
+                write_atomic(&dir.join("episodes.csv"), table.csv().as_bytes())?;
+                write_atomic(&dir.join("table.svg"), table.svg()?.as_bytes())?;
+            }
+            match common.format {
+                Format::Json => print!("{json}"),
+                Format::Md => print!("{md}"),
             }
             Ok(0)
         }

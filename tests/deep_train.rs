@@ -494,6 +494,92 @@ fn the_tiny_checkpoints_certificate_is_the_snapshot() {
     insta::assert_json_snapshot!("tiny-luc-hopper-certificate", v);
 }
 
+/// `luc bench ood` and `luc bench attack` on the committed tiny checkpoint: the table's rows and
+/// columns, its files, and bad options named with exit 2.
+#[test]
+fn bench_ood_and_attack_print_the_papers_tables() {
+    let dir = tempfile::tempdir().unwrap();
+    let ck =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/deep/tiny-luc-hopper.safetensors");
+    let ck = ck.to_str().unwrap();
+    let named = format!("tiny={ck}");
+    let out = dir.path().join("ood");
+    let o = luc(&[
+        "bench",
+        "ood",
+        ck,
+        &named,
+        "--episodes",
+        "2",
+        "--threads",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let md = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(md.contains("| condition | luc-s0 | tiny |"), "{md}");
+    for row in [
+        "| none |",
+        "| level 1: 0.01 every 100 steps |",
+        "| level 3: 0.05 every 100 steps |",
+    ] {
+        assert!(md.contains(row), "{row}: {md}");
+    }
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("table.json")).unwrap()).unwrap();
+    assert_eq!(v["cells"].as_array().unwrap().len(), 4);
+    // The two columns are the same checkpoint on the same seeds: equal cells.
+    for row in v["cells"].as_array().unwrap() {
+        assert_eq!(row[0], row[1]);
+    }
+    let csv = std::fs::read_to_string(out.join("episodes.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 4 * 2 * 2);
+    assert!(
+        std::fs::read_to_string(out.join("table.svg"))
+            .unwrap()
+            .starts_with("<svg")
+    );
+    for mode in ["random", "action_diff", "min_Q"] {
+        let o = luc(&[
+            "bench",
+            "attack",
+            ck,
+            "--mode",
+            mode,
+            "--eps",
+            "0,0.1",
+            "--episodes",
+            "2",
+            "--threads",
+            "1",
+        ]);
+        assert!(o.status.success(), "{mode}: {}", text(&o));
+        let md = String::from_utf8_lossy(&o.stdout).to_string();
+        assert!(
+            md.contains("| ε = 0 (no attack) |") && md.contains(&format!("| {mode} ε = 0.1 |")),
+            "{md}"
+        );
+    }
+    for (args, want) in [
+        (vec!["bench", "ood", ck, "--levels", "0,4"], "--levels 4"),
+        (vec!["bench", "attack", ck, "--mode", "fgsm"], "fgsm"),
+        (
+            vec!["bench", "attack", ck, "--mode", "random", "--eps=0,-1"],
+            "--eps -1",
+        ),
+        (
+            vec!["bench", "ood", "/nonexistent.safetensors"],
+            "/nonexistent.safetensors",
+        ),
+        (vec!["bench", "ood", ck, "--episodes", "0"], "--episodes"),
+    ] {
+        let o = luc(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", text(&o));
+        assert!(text(&o).contains(want), "{args:?}: {}", text(&o));
+    }
+}
+
 #[test]
 fn online_sac_writes_behaviour_policies_and_every_kind_is_collected() {
     let dir = tempfile::tempdir().unwrap();

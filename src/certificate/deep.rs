@@ -1211,6 +1211,184 @@ pub fn markdown(cert: &DeepCertificate) -> String {
     o
 }
 
+fn plot_err(e: impl std::fmt::Display) -> Error {
+    Error::Unsupported(format!("plot: {e}"))
+}
+
+/// Figure 3's plot: ζ(s_t,π) along the first `max_lines` rollouts, the perturbed steps marked
+/// (circles), c drawn (red).
+pub fn svg_rollouts(p: &PlotData, max_lines: usize) -> Result<String> {
+    use plotters::prelude::*;
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, (900, 420)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let lines: Vec<&(Vec<f64>, Vec<usize>)> = p.rollouts.iter().take(max_lines).collect();
+        let ymax = lines
+            .iter()
+            .flat_map(|(z, _)| z.iter().copied())
+            .chain([p.c])
+            .fold(0.0f64, f64::max)
+            .max(1e-9)
+            * 1.05;
+        let tmax = lines.iter().map(|(z, _)| z.len()).max().unwrap_or(1).max(2) - 1;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!(
+                    "ζ(s_t, π) along {} rollouts (circles: perturbed steps; red: c = {:.4})",
+                    lines.len(),
+                    p.c
+                ),
+                ("sans-serif", 18),
+            )
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0f64..tmax as f64, 0f64..ymax)
+            .map_err(plot_err)?;
+        chart
+            .configure_mesh()
+            .x_desc("step t")
+            .y_desc("ζ(s_t, π)")
+            .draw()
+            .map_err(plot_err)?;
+        for (i, (z, ev)) in lines.iter().enumerate() {
+            let col = Palette99::pick(i).to_rgba();
+            chart
+                .draw_series(LineSeries::new(
+                    z.iter().enumerate().map(|(t, &v)| (t as f64, v)),
+                    col.stroke_width(1),
+                ))
+                .map_err(plot_err)?;
+            chart
+                .draw_series(
+                    ev.iter()
+                        .filter(|&&t| t < z.len())
+                        .map(|&t| Circle::new((t as f64, z[t]), 4, col.stroke_width(2))),
+                )
+                .map_err(plot_err)?;
+        }
+        chart
+            .draw_series(LineSeries::new(
+                [(0.0, p.c), (tmax as f64, p.c)],
+                RED.stroke_width(2),
+            ))
+            .map_err(plot_err)?;
+        root.present().map_err(plot_err)?;
+    }
+    Ok(out)
+}
+
+/// A histogram of `values` in `bins` equal bins, with a vertical red line at `mark`.
+fn svg_histogram(
+    values: &[f64],
+    bins: usize,
+    mark: Option<f64>,
+    caption: &str,
+    x_desc: &str,
+) -> Result<String> {
+    use plotters::prelude::*;
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, (900, 380)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let lo = values
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min)
+            .min(mark.unwrap_or(f64::INFINITY));
+        let hi = values
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max)
+            .max(mark.unwrap_or(f64::NEG_INFINITY));
+        let (lo, hi) = if lo.is_finite() && hi.is_finite() && hi > lo {
+            (lo, hi)
+        } else if lo.is_finite() {
+            (lo - 0.5, lo + 0.5)
+        } else {
+            (0.0, 1.0)
+        };
+        let w = (hi - lo) / bins as f64;
+        let mut counts = vec![0usize; bins];
+        for &v in values {
+            counts[(((v - lo) / w) as usize).min(bins - 1)] += 1;
+        }
+        let cmax = counts.iter().copied().max().unwrap_or(0).max(1) as f64 * 1.05;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(caption, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(56)
+            .build_cartesian_2d(lo..hi, 0f64..cmax)
+            .map_err(plot_err)?;
+        chart
+            .configure_mesh()
+            .x_desc(x_desc)
+            .y_desc("count")
+            .draw()
+            .map_err(plot_err)?;
+        chart
+            .draw_series(counts.iter().enumerate().map(|(i, &n)| {
+                let x0 = lo + i as f64 * w;
+                Rectangle::new(
+                    [(x0, 0.0), (x0 + w, n as f64)],
+                    RGBColor(70, 110, 200).filled(),
+                )
+            }))
+            .map_err(plot_err)?;
+        if let Some(m) = mark {
+            chart
+                .draw_series(LineSeries::new([(m, 0.0), (m, cmax)], RED.stroke_width(2)))
+                .map_err(plot_err)?;
+        }
+        root.present().map_err(plot_err)?;
+    }
+    Ok(out)
+}
+
+/// The report's three plots by file name: ζ along rollouts (Fig. 3), the histogram of ζ(s,π) on
+/// the dataset with c, and the first-exit times of the rollouts that left G.
+pub fn svgs(cert: &DeepCertificate) -> Result<Vec<(&'static str, String)>> {
+    let p = &cert.plot;
+    let exits: Vec<f64> = p
+        .rollouts
+        .iter()
+        .filter_map(|(z, _)| z.iter().position(|&v| v > p.c).map(|t| t as f64))
+        .collect();
+    Ok(vec![
+        ("zeta-rollouts.svg", svg_rollouts(p, 10)?),
+        (
+            "zeta-dataset.svg",
+            svg_histogram(
+                &p.dataset_zeta,
+                40,
+                Some(p.c),
+                &format!(
+                    "ζ(s, π) on {} dataset states (red: c = {:.4})",
+                    p.dataset_zeta.len(),
+                    p.c
+                ),
+                "ζ(s, π)",
+            )?,
+        ),
+        (
+            "first-exit.svg",
+            svg_histogram(
+                &exits,
+                40.min(p.horizon.max(1)),
+                None,
+                &format!(
+                    "first step outside G: {} of {} rollouts left G",
+                    exits.len(),
+                    p.rollouts.len()
+                ),
+                "first exit step t",
+            )?,
+        ),
+    ])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1482,182 +1660,4 @@ mod tests {
             assert!(e.contains(name), "{name}: {e}");
         }
     }
-}
-
-fn plot_err(e: impl std::fmt::Display) -> Error {
-    Error::Unsupported(format!("plot: {e}"))
-}
-
-/// Figure 3's plot: ζ(s_t,π) along the first `max_lines` rollouts, the perturbed steps marked
-/// (circles), c drawn (red).
-pub fn svg_rollouts(p: &PlotData, max_lines: usize) -> Result<String> {
-    use plotters::prelude::*;
-    let mut out = String::new();
-    {
-        let root = SVGBackend::with_string(&mut out, (900, 420)).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_err)?;
-        let lines: Vec<&(Vec<f64>, Vec<usize>)> = p.rollouts.iter().take(max_lines).collect();
-        let ymax = lines
-            .iter()
-            .flat_map(|(z, _)| z.iter().copied())
-            .chain([p.c])
-            .fold(0.0f64, f64::max)
-            .max(1e-9)
-            * 1.05;
-        let tmax = lines.iter().map(|(z, _)| z.len()).max().unwrap_or(1).max(2) - 1;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                format!(
-                    "ζ(s_t, π) along {} rollouts (circles: perturbed steps; red: c = {:.4})",
-                    lines.len(),
-                    p.c
-                ),
-                ("sans-serif", 18),
-            )
-            .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(56)
-            .build_cartesian_2d(0f64..tmax as f64, 0f64..ymax)
-            .map_err(plot_err)?;
-        chart
-            .configure_mesh()
-            .x_desc("step t")
-            .y_desc("ζ(s_t, π)")
-            .draw()
-            .map_err(plot_err)?;
-        for (i, (z, ev)) in lines.iter().enumerate() {
-            let col = Palette99::pick(i).to_rgba();
-            chart
-                .draw_series(LineSeries::new(
-                    z.iter().enumerate().map(|(t, &v)| (t as f64, v)),
-                    col.stroke_width(1),
-                ))
-                .map_err(plot_err)?;
-            chart
-                .draw_series(
-                    ev.iter()
-                        .filter(|&&t| t < z.len())
-                        .map(|&t| Circle::new((t as f64, z[t]), 4, col.stroke_width(2))),
-                )
-                .map_err(plot_err)?;
-        }
-        chart
-            .draw_series(LineSeries::new(
-                [(0.0, p.c), (tmax as f64, p.c)],
-                RED.stroke_width(2),
-            ))
-            .map_err(plot_err)?;
-        root.present().map_err(plot_err)?;
-    }
-    Ok(out)
-}
-
-/// A histogram of `values` in `bins` equal bins, with a vertical red line at `mark`.
-fn svg_histogram(
-    values: &[f64],
-    bins: usize,
-    mark: Option<f64>,
-    caption: &str,
-    x_desc: &str,
-) -> Result<String> {
-    use plotters::prelude::*;
-    let mut out = String::new();
-    {
-        let root = SVGBackend::with_string(&mut out, (900, 380)).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_err)?;
-        let lo = values
-            .iter()
-            .copied()
-            .fold(f64::INFINITY, f64::min)
-            .min(mark.unwrap_or(f64::INFINITY));
-        let hi = values
-            .iter()
-            .copied()
-            .fold(f64::NEG_INFINITY, f64::max)
-            .max(mark.unwrap_or(f64::NEG_INFINITY));
-        let (lo, hi) = if lo.is_finite() && hi.is_finite() && hi > lo {
-            (lo, hi)
-        } else if lo.is_finite() {
-            (lo - 0.5, lo + 0.5)
-        } else {
-            (0.0, 1.0)
-        };
-        let w = (hi - lo) / bins as f64;
-        let mut counts = vec![0usize; bins];
-        for &v in values {
-            counts[(((v - lo) / w) as usize).min(bins - 1)] += 1;
-        }
-        let cmax = counts.iter().copied().max().unwrap_or(0).max(1) as f64 * 1.05;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(caption, ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(56)
-            .build_cartesian_2d(lo..hi, 0f64..cmax)
-            .map_err(plot_err)?;
-        chart
-            .configure_mesh()
-            .x_desc(x_desc)
-            .y_desc("count")
-            .draw()
-            .map_err(plot_err)?;
-        chart
-            .draw_series(counts.iter().enumerate().map(|(i, &n)| {
-                let x0 = lo + i as f64 * w;
-                Rectangle::new(
-                    [(x0, 0.0), (x0 + w, n as f64)],
-                    RGBColor(70, 110, 200).filled(),
-                )
-            }))
-            .map_err(plot_err)?;
-        if let Some(m) = mark {
-            chart
-                .draw_series(LineSeries::new([(m, 0.0), (m, cmax)], RED.stroke_width(2)))
-                .map_err(plot_err)?;
-        }
-        root.present().map_err(plot_err)?;
-    }
-    Ok(out)
-}
-
-/// The report's three plots by file name: ζ along rollouts (Fig. 3), the histogram of ζ(s,π) on
-/// the dataset with c, and the first-exit times of the rollouts that left G.
-pub fn svgs(cert: &DeepCertificate) -> Result<Vec<(&'static str, String)>> {
-    let p = &cert.plot;
-    let exits: Vec<f64> = p
-        .rollouts
-        .iter()
-        .filter_map(|(z, _)| z.iter().position(|&v| v > p.c).map(|t| t as f64))
-        .collect();
-    Ok(vec![
-        ("zeta-rollouts.svg", svg_rollouts(p, 10)?),
-        (
-            "zeta-dataset.svg",
-            svg_histogram(
-                &p.dataset_zeta,
-                40,
-                Some(p.c),
-                &format!(
-                    "ζ(s, π) on {} dataset states (red: c = {:.4})",
-                    p.dataset_zeta.len(),
-                    p.c
-                ),
-                "ζ(s, π)",
-            )?,
-        ),
-        (
-            "first-exit.svg",
-            svg_histogram(
-                &exits,
-                40.min(p.horizon.max(1)),
-                None,
-                &format!(
-                    "first step outside G: {} of {} rollouts left G",
-                    exits.len(),
-                    p.rollouts.len()
-                ),
-                "first exit step t",
-            )?,
-        ),
-    ])
 }

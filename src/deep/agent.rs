@@ -143,7 +143,7 @@ pub fn step_seed(seed: u64, t: u64) -> u64 {
 /// over the last dimension. Per dimension it is (r − 1)²/(2r) + Δ²/2·(1/σp² + 1/σq²) with
 /// r = σp²/σq², i.e. 2·sinh²(log σp − log σq) + …: the value of the sum of two
 /// `kl_divergence(Normal, Normal)`, without their cancellation at p ≈ q.
-fn jeffrey(mp: &Tensor, lp: &Tensor, mq: &Tensor, lq: &Tensor) -> Tensor {
+pub(crate) fn jeffrey(mp: &Tensor, lp: &Tensor, mq: &Tensor, lq: &Tensor) -> Tensor {
     let d2 = (mp - mq).square();
     ((lp - lq).sinh().square() * 2.0 + d2 * ((lp * -2.0).exp() + (lq * -2.0).exp()) * 0.5)
         .sum_dim_intlist(-1, false, Kind::Float)

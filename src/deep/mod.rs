@@ -10,6 +10,8 @@
 pub mod agent;
 #[cfg(feature = "sim")]
 pub mod behaviour;
+#[cfg(feature = "sim")]
+pub mod bench;
 pub mod config;
 pub mod nets;
 pub mod train;

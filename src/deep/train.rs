@@ -405,12 +405,46 @@ pub struct Evaluation {
 /// the live episodes; episode `k` resets with `seeds(k)`.
 #[cfg(feature = "sim")]
 pub fn evaluate(agent: &Agent, episodes: usize, seeds: impl Fn(u64) -> u64) -> Result<Evaluation> {
-    use crate::sim::{Env, Kind as EnvKind};
+    evaluate_under(agent, episodes, seeds, &Conditions::default())
+}
+
+/// The conditions of an evaluation: the paper's robustness experiments.
+#[cfg(feature = "sim")]
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Conditions {
+    /// Table 5: uniform noise of this scale added to (qpos, qvel) every this many steps
+    /// ([`crate::sim::Perturbed`]), the noise of episode k seeded by `perturb_seed + k`.
+    pub perturbation: Option<(f64, usize)>,
+    pub perturb_seed: u64,
+    /// RORL's observation attack ([`super::bench::Attack`]) with its ε, seeded by `attack_seed`.
+    pub attack: Option<(super::bench::Attack, f64)>,
+    pub attack_seed: u64,
+}
+
+/// [`evaluate`] under `cond`: the environment (and the reward) see the true state; the actor sees
+/// the attacked observation.
+#[cfg(feature = "sim")]
+pub fn evaluate_under(
+    agent: &Agent,
+    episodes: usize,
+    seeds: impl Fn(u64) -> u64,
+    cond: &Conditions,
+) -> Result<Evaluation> {
+    use crate::sim::{Env, Kind as EnvKind, Perturbed};
     let env = &agent.cfg.env;
     let kind =
         EnvKind::parse(env).ok_or_else(|| Error::Usage(format!("{env}: not an environment")))?;
+    // No perturbation: a scale of 0 that never fires (the steps are the environment's own).
+    let (scale, interval) = cond.perturbation.unwrap_or((0.0, usize::MAX));
     let mut envs = (0..episodes)
-        .map(|_| Env::new(kind))
+        .map(|k| {
+            Perturbed::new(
+                Env::new(kind)?,
+                scale,
+                interval,
+                cond.perturb_seed.wrapping_add(k as u64),
+            )
+        })
         .collect::<Result<Vec<_>>>()?;
     let mut obs: Vec<Vec<f64>> = envs
         .iter_mut()
@@ -421,15 +455,20 @@ pub fn evaluate(agent: &Agent, episodes: usize, seeds: impl Fn(u64) -> u64) -> R
     let mut returns = vec![0.0; episodes];
     let mut lengths = vec![0usize; episodes];
     let d = agent.obs_dim;
+    let mut t = 0u64;
     while live.iter().any(|&l| l) {
         let idx: Vec<usize> = (0..episodes).filter(|&k| live[k]).collect();
         let flat: Vec<f32> = idx
             .iter()
             .flat_map(|&k| obs[k].iter().map(|&x| x as f32))
             .collect();
-        let x = Tensor::from_slice(&flat)
+        let mut x = Tensor::from_slice(&flat)
             .view([idx.len() as i64, d])
             .to_device(agent.device);
+        if let Some((attack, eps)) = cond.attack {
+            x = super::bench::attacked(agent, &x, attack, eps, step_seed(cond.attack_seed, t))?;
+        }
+        t += 1;
         let acts = agent.act(&x).to_device(Device::Cpu).to_kind(Kind::Double);
         let acts = Vec::<f64>::try_from(acts.view(-1))
             .map_err(|e| Error::Unsupported(format!("reading actions: {e}")))?;
