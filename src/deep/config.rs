@@ -263,7 +263,7 @@ impl Config {
     ///   medium only);
     /// * `cpu-small`: the benchmark's task row with networks, samples and budget cut to what
     ///   this 2-core machine trains in minutes (K = 5, 2 × 128, batch 256, n = 4, 20,000 steps);
-    ///   β_ood keeps RORL's per-step decay.
+    ///   RORL and LUC get the OOD loss on every task (w_ood 0.5) with a constant β_ood = 10.
     ///
     /// LUC's slot is `ood-target` except on halfcheetah, where RORL has no OOD loss (w_ood = 0,
     /// so the default slot would be RORL itself): there the preset uses `reward-shaping`.
@@ -392,10 +392,29 @@ impl Config {
             c.eval_episodes = 5;
             c.checkpoint_every = 5_000;
             c.log_every = 500;
-            // RORL's β_ood decay stays per step, as the reference has it: in a short run the
-            // OOD weight stays near its start. (Scaling the decay to the budget, tried first,
-            // took hopper's β_ood to its 0.1 floor by update 12.7k, and the critic diverged right
-            // after: mean Q on the data 600 → 4·10⁵ by update 37.5k.)
+            // RORL and LUC: the OOD loss on every task, weight 0.5 (ε_ood the task's, or
+            // hopper's 0.01 where the table has none), with a constant β_ood = 10. Five 2 × 128
+            // critics disagree far less than the reference's ten 3 × 256 ones, and at the
+            // table's weights neither task learned in 20k updates: hopper's RORL (β_ood 2,
+            // decaying per step) scored 1.8 and so did an independent PyTorch implementation
+            // of the same run (scripts/torch_peer.py), halfcheetah's (no OOD loss, only the
+            // ensemble minimum) −1.1 with Q several times what the rewards support. With
+            // β_ood = 10 they scored 17.8 and 23.9 (seed 0). (Scaling the reference's β_ood
+            // decay to the budget, tried first, took hopper's β_ood to its 0.1 floor by update
+            // 12.7k, and the critic diverged: mean Q on the data 600 → 4·10⁵ by 37.5k.)
+            if matches!(algo, Algo::Rorl | Algo::Luc) {
+                c.q_ood_reg = 0.5;
+                if c.q_ood_eps == 0.0 {
+                    c.q_ood_eps = 0.01;
+                }
+                c.q_ood_uncertainty_reg = 10.0;
+                c.q_ood_uncertainty_reg_min = 10.0;
+                c.q_ood_uncertainty_decay = 0.0;
+                if let Some(l) = c.luc.as_mut() {
+                    l.slot = LucSlot::OodTarget;
+                    l.eps = c.q_ood_eps;
+                }
+            }
         }
         c.validate("preset")?;
         Ok(c)
@@ -620,10 +639,15 @@ mod tests {
         assert_eq!(w.luc.unwrap().weight, 0.05);
         let s = Config::preset(Algo::SacN, "walker2d", "medium", "cpu-small", 0).unwrap();
         assert_eq!((s.policy_smooth_reg, s.q_ood_reg), (0.0, 0.0));
-        // cpu-small keeps RORL's per-step decay.
-        let r = Config::preset(Algo::Rorl, "walker2d", "medium", "cpu-small", 0).unwrap();
-        assert_eq!(r.q_ood_uncertainty_decay, 5e-7);
-        assert!((r.beta_ood(20_000) - 0.99).abs() < 1e-9);
+        // cpu-small: the OOD loss everywhere with a constant β_ood = 10, LUC in its slot.
+        for env in ["halfcheetah", "hopper", "walker2d"] {
+            let r = Config::preset(Algo::Rorl, env, "medium", "cpu-small", 0).unwrap();
+            assert_eq!((r.q_ood_reg, r.beta_ood(0), r.beta_ood(20_000)), (0.5, 10.0, 10.0));
+            assert!(r.q_ood_eps > 0.0);
+            let l = Config::preset(Algo::Luc, env, "medium", "cpu-small", 0).unwrap();
+            assert_eq!(l.luc.as_ref().unwrap().slot, LucSlot::OodTarget);
+            assert_eq!(Config { algo: Algo::Rorl, luc: None, ..l }, r);
+        }
         assert!(Config::preset(Algo::Rorl, "hopper", "expert", "attack", 0).is_err());
         assert!(Config::preset(Algo::Rorl, "ant", "medium", "benchmark", 0).is_err());
     }
