@@ -41,6 +41,15 @@ enum BenchCommand {
         #[command(flatten)]
         common: BenchArgs,
     },
+    /// Fig. 2 (Sec. 5.2): agents trained on expert/random mixtures (`luc dataset collect --kind
+    /// mixture --randomness r`); one row per randomness, one column per agent.
+    Noisy {
+        /// NAME@RANDOMNESS=CHECKPOINT, one per cell (e.g. luc@0.3=runs/luc-r0.3/checkpoint.safetensors).
+        #[arg(required = true)]
+        cells: Vec<String>,
+        #[command(flatten)]
+        common: BenchArgs,
+    },
     /// App. B.1: RORL's observation attacks at each budget ε (ε = 0: none).
     Attack {
         #[arg(required = true)]
@@ -1427,6 +1436,27 @@ fn resolve_dataset(env: &str, dataset: &str) -> anyhow::Result<PathBuf> {
     )
 }
 
+/// Prints a `luc bench` table (`--format`) and, with `--out DIR`, writes table.md, table.json,
+/// episodes.csv and table.svg there, each atomically.
+#[cfg(all(feature = "deep", feature = "sim"))]
+fn write_bench(table: &luc::deep::bench::BenchTable, common: &BenchArgs) -> anyhow::Result<u8> {
+    let json = serde_json::to_string_pretty(table)? + "\n";
+    let md = table.markdown();
+    if let Some(dir) = &common.out {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| anyhow::anyhow!("--out {}: {e}", dir.display()))?;
+        write_atomic(&dir.join("table.md"), md.as_bytes())?;
+        write_atomic(&dir.join("table.json"), json.as_bytes())?;
+        write_atomic(&dir.join("episodes.csv"), table.csv().as_bytes())?;
+        write_atomic(&dir.join("table.svg"), table.svg()?.as_bytes())?;
+    }
+    match common.format {
+        Format::Json => print!("{json}"),
+        Format::Md => print!("{md}"),
+    }
+    Ok(0)
+}
+
 /// The rows of a `luc bench` table, from the agents' environment.
 #[cfg(all(feature = "deep", feature = "sim"))]
 type RowsOf =
@@ -1582,6 +1612,26 @@ fn train_command(c: Command) -> anyhow::Result<u8> {
             use luc::deep::train::Conditions;
             let (name, checkpoints, common, rows_of): (&str, Vec<String>, BenchArgs, RowsOf) =
                 match command {
+                    BenchCommand::Noisy { cells, common } => {
+                        set_threads(common.threads)?;
+                        let dev = luc::deep::device(&common.device)?;
+                        let mut agents = Vec::new();
+                        for c in &cells {
+                            let parsed = c.split_once('=').and_then(|(head, path)| {
+                                let (name, r) = head.split_once('@')?;
+                                Some((name.to_string(), r.parse::<f64>().ok()?, path.to_string()))
+                            });
+                            let Some((name, r, path)) = parsed.filter(|p| !p.0.is_empty()) else {
+                                anyhow::bail!("{c}: expected NAME@RANDOMNESS=CHECKPOINT");
+                            };
+                            let (agent, _) = train::load_checkpoint(Path::new(&path), dev)?;
+                            agents.push((name, r, agent));
+                        }
+                        let refs: Vec<(String, f64, &luc::deep::agent::Agent)> =
+                            agents.iter().map(|(n, r, a)| (n.clone(), *r, a)).collect();
+                        let table = bench::noisy(&refs, common.episodes, common.seed)?;
+                        return write_bench(&table, &common);
+                    }
                     BenchCommand::Ood {
                         checkpoints,
                         levels,
@@ -1682,21 +1732,7 @@ fn train_command(c: Command) -> anyhow::Result<u8> {
             let refs: Vec<(String, &luc::deep::agent::Agent)> =
                 agents.iter().map(|(n, a)| (n.clone(), a)).collect();
             let table = bench::run(name, &refs, &rows, common.episodes, common.seed)?;
-            let json = serde_json::to_string_pretty(&table)? + "\n";
-            let md = table.markdown();
-            if let Some(dir) = &common.out {
-                std::fs::create_dir_all(dir)
-                    .map_err(|e| anyhow::anyhow!("--out {}: {e}", dir.display()))?;
-                write_atomic(&dir.join("table.md"), md.as_bytes())?;
-                write_atomic(&dir.join("table.json"), json.as_bytes())?;
-                write_atomic(&dir.join("episodes.csv"), table.csv().as_bytes())?;
-                write_atomic(&dir.join("table.svg"), table.svg()?.as_bytes())?;
-            }
-            match common.format {
-                Format::Json => print!("{json}"),
-                Format::Md => print!("{md}"),
-            }
-            Ok(0)
+            write_bench(&table, &common)
         }
         Command::Certify {
             checkpoint,

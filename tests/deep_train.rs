@@ -561,7 +561,43 @@ fn bench_ood_and_attack_print_the_papers_tables() {
             "{md}"
         );
     }
+    let cell = |n: &str, r: &str| format!("{n}@{r}={ck}");
+    let (a1, a5, b1, b5) = (
+        cell("a", "0.1"),
+        cell("a", "0.5"),
+        cell("b", "0.1"),
+        cell("b", "0.5"),
+    );
+    let o = luc(&[
+        "bench",
+        "noisy",
+        &a5,
+        &a1,
+        &b1,
+        &b5,
+        "--episodes",
+        "1",
+        "--threads",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let md = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(md.contains("| condition | a | b |"), "{md}");
+    let (r1, r5) = (
+        md.find("| randomness 0.1 |").unwrap(),
+        md.find("| randomness 0.5 |").unwrap(),
+    );
+    assert!(r1 < r5, "{md}");
     for (args, want) in [
+        (
+            vec!["bench", "noisy", a1.as_str(), b5.as_str()],
+            "b@0.1: no checkpoint given",
+        ),
+        (
+            vec!["bench", "noisy", a1.as_str(), a1.as_str()],
+            "a@0.1: given twice",
+        ),
+        (vec!["bench", "noisy", ck], "NAME@RANDOMNESS=CHECKPOINT"),
         (vec!["bench", "ood", ck, "--levels", "0,4"], "--levels 4"),
         (vec!["bench", "attack", ck, "--mode", "fgsm"], "fgsm"),
         (

@@ -183,6 +183,73 @@ pub fn run(
     })
 }
 
+/// Figure 2 (Section 5.2): agents trained on expert/random mixtures, one checkpoint per
+/// (agent, randomness) cell, each evaluated without perturbation on the same episode seeds. Every
+/// agent needs a checkpoint at every randomness given for any agent (the error names the gap).
+pub fn noisy(cells: &[(String, f64, &Agent)], episodes: usize, seed: u64) -> Result<BenchTable> {
+    if cells.is_empty() {
+        return Err(Error::Usage(
+            "give at least one NAME@RANDOMNESS=CHECKPOINT".into(),
+        ));
+    }
+    if episodes == 0 {
+        return Err(Error::Usage("--episodes must be at least 1".into()));
+    }
+    let mut names: Vec<String> = Vec::new();
+    let mut levels: Vec<f64> = Vec::new();
+    for (n, r, _) in cells {
+        if !(0.0..=1.0).contains(r) {
+            return Err(Error::Usage(format!(
+                "{n}@{r}: the randomness must be in [0, 1]"
+            )));
+        }
+        if !names.contains(n) {
+            names.push(n.clone());
+        }
+        if !levels.contains(r) {
+            levels.push(*r);
+        }
+    }
+    levels.sort_by(f64::total_cmp);
+    let env = cells[0].2.cfg.env.clone();
+    let mut out = Vec::new();
+    for &r in &levels {
+        let mut row = Vec::new();
+        for n in &names {
+            let found: Vec<&&Agent> = cells
+                .iter()
+                .filter(|(m, q, _)| m == n && *q == r)
+                .map(|(_, _, a)| a)
+                .collect();
+            let agent = match found.as_slice() {
+                [a] => **a,
+                [] => return Err(Error::Usage(format!("{n}@{r}: no checkpoint given"))),
+                _ => return Err(Error::Usage(format!("{n}@{r}: given twice"))),
+            };
+            if agent.cfg.env != env {
+                return Err(Error::Usage(format!(
+                    "{n}@{r}: trained on {}, the first checkpoint on {env}",
+                    agent.cfg.env
+                )));
+            }
+            row.push(super::train::evaluate(agent, episodes, |k| {
+                seed.wrapping_add(k)
+            })?);
+        }
+        out.push(row);
+    }
+    Ok(BenchTable {
+        bench: "noisy".into(),
+        env,
+        rows: levels.iter().map(|r| format!("randomness {r}")).collect(),
+        conditions: vec![Conditions::default(); levels.len()],
+        agents: names,
+        episodes,
+        seed,
+        cells: out,
+    })
+}
+
 impl BenchTable {
     /// The paper's layout: one row per condition, one column per agent, mean ± std (population)
     /// of the D4RL normalised score over the episodes.

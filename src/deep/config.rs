@@ -642,11 +642,21 @@ mod tests {
         // cpu-small: the OOD loss everywhere with a constant β_ood = 10, LUC in its slot.
         for env in ["halfcheetah", "hopper", "walker2d"] {
             let r = Config::preset(Algo::Rorl, env, "medium", "cpu-small", 0).unwrap();
-            assert_eq!((r.q_ood_reg, r.beta_ood(0), r.beta_ood(20_000)), (0.5, 10.0, 10.0));
+            assert_eq!(
+                (r.q_ood_reg, r.beta_ood(0), r.beta_ood(20_000)),
+                (0.5, 10.0, 10.0)
+            );
             assert!(r.q_ood_eps > 0.0);
             let l = Config::preset(Algo::Luc, env, "medium", "cpu-small", 0).unwrap();
             assert_eq!(l.luc.as_ref().unwrap().slot, LucSlot::OodTarget);
-            assert_eq!(Config { algo: Algo::Rorl, luc: None, ..l }, r);
+            assert_eq!(
+                Config {
+                    algo: Algo::Rorl,
+                    luc: None,
+                    ..l
+                },
+                r
+            );
         }
         assert!(Config::preset(Algo::Rorl, "hopper", "expert", "attack", 0).is_err());
         assert!(Config::preset(Algo::Rorl, "ant", "medium", "benchmark", 0).is_err());
