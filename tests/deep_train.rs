@@ -378,6 +378,7 @@ fn certify_reports_every_claim_with_intervals() {
         "def3.cond2",
         "def3.lyapunov",
         "def2.reliable",
+        "def2.perturbed",
         "def2.recovery",
         "thm1.reachable",
         "lemma2.identity",
@@ -385,7 +386,7 @@ fn certify_reports_every_claim_with_intervals() {
     ] {
         let c = &v["claims"][id];
         assert!(c.is_object(), "{id} missing");
-        if c["status"] != "not_applicable" && id != "lemma2.identity" {
+        if c["status"] != "not_applicable" && !["lemma2.identity", "prop3.bound"].contains(&id) {
             let iv = &c["interval"];
             let (lo, hi) = (iv["lo"].as_f64().unwrap(), iv["hi"].as_f64().unwrap());
             let e = c["estimate"].as_f64().unwrap();

@@ -152,9 +152,9 @@ impl Settings {
                 "--perturb {s}:{i}: the scale must be finite and ≥ 0, the interval ≥ 1"
             ));
         }
-        if !(self.confidence > 0.0 && self.confidence < 1.0) {
+        if !(self.confidence > 0.5 && self.confidence < 1.0) {
             return bad(format!(
-                "--confidence {}: must be in (0, 1)",
+                "--confidence {}: must be in (0.5, 1) (Wald's test needs error rates below 1/2)",
                 self.confidence
             ));
         }
@@ -191,24 +191,34 @@ fn to_f32(t: &Tensor) -> Result<Vec<f32>> {
 }
 
 /// ζ(s,π) = E_{a~π(·|s)} std_j Q_j(s,a) for the rows of `obs` (`[B·D]`, row-major), by `n`
-/// actions per state; one batched ensemble pass per [`BATCH_ROWS`] rows. Seeded: the same
-/// arguments give the same values.
+/// actions per state, with **common random numbers**: the same n standard-normal vectors
+/// ε₁…ε_n (drawn once from `seed`) give every state its actions a_k = tanh(μ(s) + σ(s)ε_k). So
+/// the estimate is one deterministic function of the state: comparing ζ̂(s) with ζ̂(M(s,â))
+/// (Def. 3 (2)) or with c along a rollout compares the function, not two independent Monte
+/// Carlo draws (which, for a successor one step away, would "violate" the decrease with
+/// probability about m/(m+1) whatever the policy). One batched ensemble pass per
+/// [`BATCH_ROWS`] rows.
 pub fn zeta_pi(agent: &Agent, obs: &[f32], n: usize, seed: u64) -> Result<Vec<f64>> {
     let d = agent.obs_dim as usize;
+    let a = agent.act_dim;
+    tch::manual_seed(seed as i64);
+    let eps = Tensor::randn([1, n as i64, a], (Kind::Float, agent.device));
     let per = (BATCH_ROWS / n).max(1);
     let mut out = Vec::with_capacity(obs.len() / d);
-    for (ci, chunk) in obs.chunks(per * d).enumerate() {
+    for chunk in obs.chunks(per * d) {
         let b = (chunk.len() / d) as i64;
-        tch::manual_seed(step_seed(seed, ci as u64) as i64);
         let z = tch::no_grad(|| {
             let s = Tensor::from_slice(chunk)
                 .view([b, d as i64])
-                .to_device(agent.device)
-                .repeat_interleave_self_int(n as i64, 0, None);
-            let a = agent.pi.sample(&s).action;
+                .to_device(agent.device);
+            let (mean, log_std) = agent.pi.trunk(&s);
+            let act = (mean.unsqueeze(1) + log_std.exp().unsqueeze(1) * &eps)
+                .tanh()
+                .reshape([b * n as i64, a]);
+            let sr = s.repeat_interleave_self_int(n as i64, 0, None);
             agent
                 .q
-                .forward(&s, &a)
+                .forward(&sr, &act)
                 .std_dim(0, true, false)
                 .view([b, n as i64])
                 .mean_dim(1, false, Kind::Float)
@@ -241,59 +251,64 @@ pub struct SimState {
     pub qvel: Vec<f64>,
 }
 
-/// The one-step decrease of Definition 3 (2) at `states`: for each, `m` actions â ~ π(·|s), the
-/// successors M(s,â) by the simulator, and `(max_â ζ(M(s,â),π), mean_â ζ(M(s,â),π), any
-/// successor terminal)`. The simulator steps run in parallel (rayon), the networks in batches.
+/// States per batch of [`successor_zeta`] (each with m successors).
+const SUCC_STATES: usize = 2048;
+
+/// The one-step decrease of Definition 3 (2) at `states`: for each, `m` actions â ~ π(·|s) (drawn
+/// from `seed`), the successors M(s,â) by the simulator, and `(max_â ζ(M(s,â),π),
+/// mean_â ζ(M(s,â),π), any successor terminal)`, ζ by [`zeta_pi`] with `zeta_seed` (the one ζ
+/// function of the certificate). The simulator steps run in parallel (rayon), the networks in
+/// batches of [`SUCC_STATES`] states.
 pub fn successor_zeta(
     agent: &Agent,
     kind: EnvKind,
     states: &[SimState],
     m: usize,
     zeta_samples: usize,
+    zeta_seed: u64,
     seed: u64,
 ) -> Result<Vec<(f64, f64, bool)>> {
-    if states.is_empty() {
-        return Ok(Vec::new());
-    }
     let (d, a) = (agent.obs_dim as usize, agent.act_dim as usize);
-    let obs: Vec<f32> = states.iter().flat_map(|s| s.obs.iter().copied()).collect();
-    let acts = sample_actions(agent, &obs, m, step_seed(seed, 0))?;
-    let chunk = states.len().div_ceil(rayon::current_num_threads().max(1));
-    let succ: Vec<(Vec<f32>, Vec<bool>)> = states
-        .par_chunks(chunk)
-        .enumerate()
-        .map(|(ci, part)| -> Result<(Vec<f32>, Vec<bool>)> {
-            let mut env = Env::new(kind)?;
-            let mut o = Vec::with_capacity(part.len() * m * d);
-            let mut term = Vec::with_capacity(part.len() * m);
-            for (k, s) in part.iter().enumerate() {
-                let i = ci * chunk + k;
-                for j in 0..m {
-                    let off = (i * m + j) * a;
-                    let act: Vec<f64> = acts[off..off + a].iter().map(|&x| x as f64).collect();
-                    let st = env.transition(&s.qpos, &s.qvel, &act)?;
-                    o.extend(st.obs.iter().map(|&x| x as f32));
-                    term.push(st.terminated);
+    let mut out = Vec::with_capacity(states.len());
+    for (bi, batch) in states.chunks(SUCC_STATES).enumerate() {
+        let obs: Vec<f32> = batch.iter().flat_map(|s| s.obs.iter().copied()).collect();
+        let acts = sample_actions(agent, &obs, m, step_seed(seed, bi as u64))?;
+        let chunk = batch.len().div_ceil(rayon::current_num_threads().max(1));
+        let succ: Vec<(Vec<f32>, Vec<bool>)> = batch
+            .par_chunks(chunk)
+            .enumerate()
+            .map(|(ci, part)| -> Result<(Vec<f32>, Vec<bool>)> {
+                let mut env = Env::new(kind)?;
+                let mut o = Vec::with_capacity(part.len() * m * d);
+                let mut term = Vec::with_capacity(part.len() * m);
+                for (k, s) in part.iter().enumerate() {
+                    let i = ci * chunk + k;
+                    for j in 0..m {
+                        let off = (i * m + j) * a;
+                        let act: Vec<f64> = acts[off..off + a].iter().map(|&x| x as f64).collect();
+                        let st = env.transition(&s.qpos, &s.qvel, &act)?;
+                        o.extend(st.obs.iter().map(|&x| x as f32));
+                        term.push(st.terminated);
+                    }
                 }
-            }
-            Ok((o, term))
-        })
-        .collect::<Result<_>>()?;
-    let mut next = Vec::with_capacity(states.len() * m * d);
-    let mut term = Vec::with_capacity(states.len() * m);
-    for (o, t) in succ {
-        next.extend(o);
-        term.extend(t);
-    }
-    let z = zeta_pi(agent, &next, zeta_samples, step_seed(seed, 1))?;
-    Ok((0..states.len())
-        .map(|i| {
+                Ok((o, term))
+            })
+            .collect::<Result<_>>()?;
+        let mut next = Vec::with_capacity(batch.len() * m * d);
+        let mut term = Vec::with_capacity(batch.len() * m);
+        for (o, t) in succ {
+            next.extend(o);
+            term.extend(t);
+        }
+        let z = zeta_pi(agent, &next, zeta_samples, zeta_seed)?;
+        out.extend((0..batch.len()).map(|i| {
             let zs = &z[i * m..(i + 1) * m];
             let max = zs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             let mean = zs.iter().sum::<f64>() / m as f64;
             (max, mean, term[i * m..(i + 1) * m].iter().any(|&t| t))
-        })
-        .collect())
+        }));
+    }
+    Ok(out)
 }
 
 /// One rollout of Definition 2.
@@ -337,6 +352,7 @@ pub fn rollouts(
     perturbation: Option<(f64, usize)>,
     actions: RolloutActions,
     zeta_samples: usize,
+    zeta_seed: u64,
     seed: u64,
 ) -> Result<Vec<Rollout>> {
     let (qp, qv) = sim_arrays(data, "the dataset")?;
@@ -375,7 +391,7 @@ pub fn rollouts(
             .iter()
             .flat_map(|&i| obs[i].iter().map(|&x| x as f32))
             .collect();
-        let z = zeta_pi(agent, &flat, zeta_samples, step_seed(seed ^ ZETA, t as u64))?;
+        let z = zeta_pi(agent, &flat, zeta_samples, zeta_seed)?;
         for (j, &i) in live.iter().enumerate() {
             let r = &mut recs[i];
             r.zeta.push(z[j]);
@@ -551,16 +567,22 @@ fn worst(mut v: Vec<Value>, k: usize) -> Value {
 }
 
 /// Fig. 3's events: for every excursion out of G (a maximal run of steps with ζ(s_t,π) > c) that
-/// starts at a perturbed step, whether it returns to G (ζ ≤ c) before its rollout ends.
-pub fn perturbation_excursions(rs: &[Rollout], c: f64) -> Vec<bool> {
-    let mut out = Vec::new();
+/// starts at a perturbed step, whether it returns to G (ζ ≤ c) before its rollout ends; an
+/// excursion that starts at a rollout's last state has no follow-up and is only counted (the
+/// second value, "censored").
+pub fn perturbation_excursions(rs: &[Rollout], c: f64) -> (Vec<bool>, usize) {
+    let (mut out, mut censored) = (Vec::new(), 0);
     for r in rs {
         let mut t = 0;
         while t < r.zeta.len() {
             if r.zeta[t] > c {
                 let back = r.zeta[t..].iter().position(|&z| z <= c);
                 if r.events.contains(&t) {
-                    out.push(back.is_some());
+                    if t + 1 == r.zeta.len() {
+                        censored += 1;
+                    } else {
+                        out.push(back.is_some());
+                    }
                 }
                 t += back.unwrap_or(r.zeta.len() - t);
             } else {
@@ -568,7 +590,71 @@ pub fn perturbation_excursions(rs: &[Rollout], c: f64) -> Vec<bool> {
             }
         }
     }
-    out
+    (out, censored)
+}
+
+/// Definition 2 on one set of rollouts: the rate that leave G, with the first-exit times.
+fn def2_claim(
+    rs: &[Rollout],
+    c: f64,
+    s: &Settings,
+    perturbation: Option<(f64, usize)>,
+) -> Result<DeepClaim> {
+    let left: Vec<bool> = rs.iter().map(|r| r.first_exit(c).is_some()).collect();
+    let mut exits: Vec<usize> = rs.iter().filter_map(|r| r.first_exit(c)).collect();
+    exits.sort_unstable();
+    let lengths: Vec<usize> = rs.iter().map(|r| r.zeta.len() - 1).collect();
+    let worst_r = rs
+        .iter()
+        .enumerate()
+        .filter_map(|(i, r)| {
+            r.first_exit(c).map(|t| {
+                let peak = r.zeta.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                json!({"rollout": i, "start_row": r.start_row, "first_exit": t, "zeta_at_exit": r.zeta[t], "max_zeta": peak, "perturbed_at_exit": r.events.contains(&t), "margin": peak - c})
+            })
+        })
+        .collect();
+    let pct = |q: f64| -> Value {
+        if exits.is_empty() {
+            Value::Null
+        } else {
+            let x: Vec<f64> = exits.iter().map(|&t| t as f64).collect();
+            json!(quantile(&x, q))
+        }
+    };
+    let terminated_inside = rs
+        .iter()
+        .filter(|r| r.terminated && r.first_exit(c).is_none())
+        .count();
+    rate_claim(
+        "Def. 2: ∀ s ∈ D ∩ G: every state reachable from s under π stays in G",
+        format!(
+            "the rate of {} rollouts of at most {} steps from dataset states in G (restored from infos/qpos, infos/qvel) that leave G; actions {}; {}; a rollout the environment ends (the robot falls) is checked up to its final state, and those that fell without leaving G are counted apart",
+            rs.len(),
+            s.horizon,
+            match s.rollout_actions {
+                RolloutActions::Mean => "tanh(mean) (the deployed policy)",
+                RolloutActions::Sample => "sampled from π",
+            },
+            match perturbation {
+                None => "no perturbation".to_string(),
+                Some((sc, iv)) => format!(
+                    "uniform noise of scale {sc} added to (qpos, qvel) every {iv} steps (the Table 5 protocol)"
+                ),
+            }
+        ),
+        &left,
+        s,
+        json!({
+            "rollouts": rs.len(),
+            "terminated": rs.iter().filter(|r| r.terminated).count(),
+            "terminated_inside_g": terminated_inside,
+            "mean_length": lengths.iter().sum::<usize>() as f64 / lengths.len().max(1) as f64,
+            "mean_return": rs.iter().map(|r| r.ret).sum::<f64>() / rs.len().max(1) as f64,
+            "first_exit_times": {"count": exits.len(), "min": pct(0.0), "median": pct(0.5), "max": pct(1.0)},
+            "worst": worst(worst_r, s.worst),
+        }),
+    )
 }
 
 /// What the certificate was computed from.
@@ -676,21 +762,18 @@ pub fn certify(
             .collect()
     };
 
+    // One ζ estimator for the whole certificate (common random numbers, see `zeta_pi`).
+    let zseed = step_seed(s.seed ^ ZETA, 0);
     // The threshold.
     let (c, threshold) = match s.threshold {
         Threshold::Given(c) => (c, json!({"c": c, "chosen": "given"})),
         Threshold::Quantile(q) => {
             let rows = draw(CALIB, s.calibration);
-            let z = zeta_pi(
-                agent,
-                &rows_obs(&rows),
-                s.zeta_samples,
-                step_seed(s.seed ^ CALIB, 1),
-            )?;
+            let z = zeta_pi(agent, &rows_obs(&rows), s.zeta_samples, zseed)?;
             let c = quantile(&z, q);
             (
                 c,
-                json!({"c": c, "chosen": format!("the {q} quantile of ζ(s,π) over {} calibration states of the dataset (drawn apart from the others)", s.calibration)}),
+                json!({"c": c, "chosen": format!("the {q} quantile of ζ(s,π) over {} calibration rows of the dataset, drawn with replacement independently of the rows the claims are estimated on", s.calibration)}),
             )
         }
     };
@@ -698,12 +781,7 @@ pub fn certify(
 
     // Def. 1 and Def. 3 (1) on the dataset sample.
     let rows = draw(ROWS, s.states);
-    let z = zeta_pi(
-        agent,
-        &rows_obs(&rows),
-        s.zeta_samples,
-        step_seed(s.seed ^ ZETA, u64::MAX),
-    )?;
+    let z = zeta_pi(agent, &rows_obs(&rows), s.zeta_samples, zseed)?;
     lap("zeta_dataset", &mut times);
     let inside: Vec<bool> = z.iter().map(|&x| x <= c).collect();
     let k_in = inside.iter().filter(|&&b| b).count() as u64;
@@ -741,19 +819,28 @@ pub fn certify(
         .filter(|(_, x)| **x > c)
         .map(|(&r, &x)| json!({"row": r, "zeta": x, "c": c, "margin": x - c}))
         .collect();
-    claims.insert(
-        "def3.cond1".to_string(),
-        rate_claim(
-            "Def. 3 (1): ∀ s ∈ D: ζ_f(s,π) ≤ c",
-            format!(
-                "the rate of dataset states with ζ(s,π) > c; supported when its {} upper bound is ≤ p = {}",
-                s.confidence, s.tolerated_rate
-            ),
-            &cond1,
-            s,
-            json!({"worst": worst(worst1, s.worst)}),
-        )?,
-    );
+    let mut cond1_claim = rate_claim(
+        "Def. 3 (1): ∀ s ∈ D: ζ_f(s,π) ≤ c",
+        format!(
+            "the rate of dataset states with ζ(s,π) > c; supported when its {} upper bound is ≤ p = {}",
+            s.confidence, s.tolerated_rate
+        ),
+        &cond1,
+        s,
+        json!({"worst": worst(worst1, s.worst)}),
+    )?;
+    let by_construction = matches!(s.threshold, Threshold::Quantile(_));
+    if let Threshold::Quantile(q) = s.threshold {
+        // c was chosen so that a fraction q of ζ(s,π) lies below it: the rate is 1 − q by
+        // construction, not a property of the policy.
+        cond1_claim.holds = None;
+        cond1_claim.status = "by_construction";
+        cond1_claim.reading = format!(
+            "{}; with c the {q} quantile of ζ(s,π) on the dataset the rate is 1 − {q} by construction, so it is not a verdict (give --threshold c to test (1))",
+            cond1_claim.reading
+        );
+    }
+    claims.insert("def3.cond1".to_string(), cond1_claim);
 
     // Def. 3 (2), open loop: m actions at each sampled dataset state, one simulator step each.
     let (nq, nv) = (qp.0, qv.0);
@@ -763,12 +850,33 @@ pub fn certify(
         qvel: qv.1[r * nv..(r + 1) * nv].to_vec(),
     };
     let states: Vec<SimState> = rows.iter().map(|&r| sim_state(r)).collect();
+    // The row's observation must be its simulator state's: Def. 3 compares ζ at the one with ζ
+    // at the successors of the other.
+    let mut check_env = Env::new(kind)?;
+    let mut restore_error = 0.0f64;
+    for (st, &r) in states.iter().zip(&rows) {
+        let o = check_env.observe_state(&st.qpos, &st.qvel)?;
+        for (j, (&x, &y)) in st.obs.iter().zip(&o).enumerate() {
+            let e = (x as f64 - y).abs();
+            if e > 1e-4 * (1.0 + y.abs()) {
+                return Err(Error::invalid(
+                    file,
+                    "infos/qpos",
+                    format!(
+                        "row {r}: the observation of its infos/qpos, infos/qvel differs from observations[{r}][{j}] by {e:.3e} ({y} against {x}): the simulator state does not match the row"
+                    ),
+                ));
+            }
+            restore_error = restore_error.max(e);
+        }
+    }
     let succ = successor_zeta(
         agent,
         kind,
         &states,
         s.actions,
         s.zeta_samples,
+        zseed,
         step_seed(s.seed ^ ACTS, 0),
     )?;
     lap("def3_successors", &mut times);
@@ -798,29 +906,38 @@ pub fn certify(
             ),
             &cond2,
             s,
-            json!({"states_with_a_terminal_successor": terminal_succ, "worst": worst(worst2, s.worst)}),
+            json!({"states_with_a_terminal_successor": terminal_succ, "max_observation_restore_error": restore_error, "worst": worst(worst2, s.worst)}),
         )?,
     );
-    let lyap: Vec<bool> = cond1.iter().zip(&cond2).map(|(a, b)| *a || *b).collect();
+    let lyap: Vec<bool> = cond1
+        .iter()
+        .zip(&cond2)
+        .map(|(a, b)| (*a && !by_construction) || *b)
+        .collect();
     claims.insert(
         "def3.lyapunov".to_string(),
         rate_claim(
             "Def. 3: π is a Lyapunov policy ((1) and (2))",
-            "the rate of dataset states violating (1) or (2)".into(),
+            if by_construction {
+                "the rate of dataset states violating (2): (1) holds at the rate the quantile threshold fixes".into()
+            } else {
+                "the rate of dataset states violating (1) or (2)".into()
+            },
             &lyap,
             s,
             json!({}),
         )?,
     );
 
-    // Def. 2: rollouts from dataset states in G.
-    let pool: Vec<usize> = rows
+    // Def. 2: rollouts from dataset states in G, without and (with --perturb) with the state
+    // perturbations, from the same start states.
+    let pool: Vec<(usize, f64)> = rows
         .iter()
-        .zip(&inside)
-        .filter(|(_, b)| **b)
-        .map(|(&r, _)| r)
+        .zip(&z)
+        .filter(|(_, x)| **x <= c)
+        .map(|(&r, &x)| (r, x))
         .collect();
-    let starts: Vec<usize> = if pool.is_empty() || s.rollouts == 0 {
+    let starts: Vec<(usize, f64)> = if pool.is_empty() || s.rollouts == 0 {
         Vec::new()
     } else {
         let mut rng = ChaCha8Rng::seed_from_u64(step_seed(s.seed ^ STARTS, 0));
@@ -828,95 +945,69 @@ pub fn certify(
             .map(|_| pool[rng.random_range(0..pool.len())])
             .collect()
     };
-    let rs = rollouts(
-        agent,
-        kind,
-        data,
-        &starts,
-        s.horizon,
-        s.perturbation,
-        s.rollout_actions,
-        s.zeta_samples,
-        step_seed(s.seed ^ PERTURB, 0),
-    )?;
-    lap("rollouts", &mut times);
-    let left: Vec<bool> = rs.iter().map(|r| r.first_exit(c).is_some()).collect();
-    let mut exits: Vec<usize> = rs.iter().filter_map(|r| r.first_exit(c)).collect();
-    exits.sort_unstable();
-    let lengths: Vec<usize> = rs.iter().map(|r| r.zeta.len() - 1).collect();
-    let worst_r = rs
-        .iter()
-        .enumerate()
-        .filter_map(|(i, r)| {
-            r.first_exit(c).map(|t| {
-                let peak = r.zeta.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-                json!({"rollout": i, "start_row": r.start_row, "first_exit": t, "zeta_at_exit": r.zeta[t], "max_zeta": peak, "perturbed_at_exit": r.events.contains(&t), "margin": peak - c})
-            })
-        })
-        .collect();
-    let pct = |q: f64| -> Value {
-        if exits.is_empty() {
-            Value::Null
-        } else {
-            let x: Vec<f64> = exits.iter().map(|&t| t as f64).collect();
-            json!(quantile(&x, q))
+    let start_rows: Vec<usize> = starts.iter().map(|x| x.0).collect();
+    let run = |perturbation: Option<(f64, usize)>, stream: u64| -> Result<Vec<Rollout>> {
+        let mut rs = rollouts(
+            agent,
+            kind,
+            data,
+            &start_rows,
+            s.horizon,
+            perturbation,
+            s.rollout_actions,
+            s.zeta_samples,
+            zseed,
+            step_seed(s.seed ^ PERTURB, stream),
+        )?;
+        // ζ₀ is the value the start was selected with (the restored observation is the row's,
+        // checked above, so this changes nothing but the last bit of a float at most).
+        for (r, &(_, z0)) in rs.iter_mut().zip(&starts) {
+            r.zeta[0] = z0;
         }
+        Ok(rs)
     };
-    claims.insert(
-        "def2.reliable".to_string(),
-        rate_claim(
-            "Def. 2: ∀ s ∈ D ∩ G: every state reachable from s under π stays in G",
-            format!(
-                "the rate of {} rollouts of at most {} steps from dataset states in G (restored from infos/qpos, infos/qvel) that leave G; actions {}; {}",
-                rs.len(),
-                s.horizon,
-                match s.rollout_actions {
-                    RolloutActions::Mean => "tanh(mean) (the deployed policy)",
-                    RolloutActions::Sample => "sampled from π",
-                },
-                match s.perturbation {
-                    None => "no perturbation".to_string(),
-                    Some((sc, iv)) => format!("uniform state noise of scale {sc} every {iv} steps (the Table 5 protocol)"),
-                }
-            ),
-            &left,
-            s,
-            json!({
-                "rollouts": rs.len(),
-                "terminated": rs.iter().filter(|r| r.terminated).count(),
-                "mean_length": lengths.iter().sum::<usize>() as f64 / lengths.len().max(1) as f64,
-                "mean_return": rs.iter().map(|r| r.ret).sum::<f64>() / rs.len().max(1) as f64,
-                "first_exit_times": {"count": exits.len(), "min": pct(0.0), "median": pct(0.5), "max": pct(1.0)},
-                "worst": worst(worst_r, s.worst),
-            }),
-        )?,
-    );
-
-    // Fig. 3: excursions out of G that start at a perturbation, and whether they return.
-    let recovered = perturbation_excursions(&rs, c);
+    let rs = run(None, 0)?;
+    lap("rollouts", &mut times);
+    claims.insert("def2.reliable".to_string(), def2_claim(&rs, c, s, None)?);
+    let rec_statement = "Fig. 3: after a perturbation pushes the agent out of G, it returns to G (the paper's claim for LUC)";
+    let rec_reading = "the fraction of excursions out of G (maximal runs of steps with ζ > c) that start at a perturbed step and return to G before the rollout ends; excursions starting at a rollout's last state have no follow-up and are left out (counted as censored); several excursions of one rollout are not independent trials, so the interval is optimistic when rollouts have many";
+    let mut perturbed_rollouts = None;
+    if let Some(p) = s.perturbation {
+        let rp = run(Some(p), 1)?;
+        lap("rollouts_perturbed", &mut times);
+        claims.insert(
+            "def2.perturbed".to_string(),
+            def2_claim(&rp, c, s, Some(p))?,
+        );
+        perturbed_rollouts = Some(rp);
+    }
+    let (recovered, censored) = match &perturbed_rollouts {
+        Some(rp) => perturbation_excursions(rp, c),
+        None => (Vec::new(), 0),
+    };
     let rec_claim = if recovered.is_empty() {
         DeepClaim {
-            statement: "Fig. 3: after a perturbation pushes the agent out of G, it returns to G (the paper's claim for LUC)".into(),
-            reading: "the fraction of excursions out of G starting at a perturbed step that return to G before the rollout ends".into(),
+            statement: rec_statement.into(),
+            reading: rec_reading.into(),
             estimate: None,
             interval: None,
             holds: None,
             status: "not_applicable",
             assumptions: None,
-            evidence: json!({"excursions": 0, "why": if s.perturbation.is_none() { "no perturbation" } else { "no perturbation pushed a rollout out of G" }}),
+            evidence: json!({"excursions": 0, "censored": censored, "why": if s.perturbation.is_none() { "no perturbation (give --perturb)" } else { "no perturbation pushed a rollout out of G" }}),
         }
     } else {
         let k = recovered.iter().filter(|&&b| b).count() as u64;
         let iv = stats::clopper_pearson(k, recovered.len() as u64, s.confidence)?;
         DeepClaim {
-            statement: "Fig. 3: after a perturbation pushes the agent out of G, it returns to G (the paper's claim for LUC)".into(),
-            reading: "the fraction of excursions out of G starting at a perturbed step that return to G before the rollout ends".into(),
+            statement: rec_statement.into(),
+            reading: rec_reading.into(),
             estimate: Some(iv.estimate),
             assumptions: Some(iv.assumptions()),
             interval: Some(iv),
             holds: None,
             status: "estimated",
-            evidence: json!({"excursions": recovered.len(), "returned": k}),
+            evidence: json!({"excursions": recovered.len(), "returned": k, "censored": censored}),
         }
     };
     claims.insert("def2.recovery".to_string(), rec_claim);
@@ -953,6 +1044,7 @@ pub fn certify(
         &cl_states,
         s.actions,
         s.zeta_samples,
+        zseed,
         step_seed(s.seed ^ CLOSED, 1),
     )?;
     lap("closed_loop", &mut times);
@@ -961,9 +1053,17 @@ pub fn certify(
         .zip(&cl)
         .map(|(&(i, t), x)| x.0 > rs[i].zeta[t])
         .collect();
+    // Along the realised trajectories, skipping steps into a perturbed state (not the
+    // policy's transitions).
     let realised: Vec<bool> = rs
         .iter()
-        .flat_map(|r| r.zeta.windows(2).map(|p| p[1] > p[0]))
+        .flat_map(|r| {
+            r.zeta
+                .windows(2)
+                .enumerate()
+                .filter(|(t, _)| !r.events.contains(&(t + 1)))
+                .map(|(_, p)| p[1] > p[0])
+        })
         .collect();
     let worst_cl = picked
         .iter()
@@ -989,9 +1089,14 @@ pub fn certify(
         )?,
     );
 
-    // Lemma 2 along each rollout (ζ₀ > 0): the telescoped form equals ζ_T/ζ₀.
+    // A mean over the rollouts still running at T needs this many of them.
+    let min_at_t = 10.min(rs.len()).max(1);
+    // Lemma 2 along each rollout (ζ₀ > 0): the telescoped form equals ζ_T/ζ₀. Its rounding
+    // error grows like T·ε/γ^T, so the tolerance does too.
     let mut max_dev = 0.0f64;
+    let mut tol_used = 0.0f64;
     let mut ratio_sum: Vec<(f64, usize)> = Vec::new();
+    let mut lemma_ok = true;
     for r in &rs {
         let z0 = r.zeta[0];
         if z0 <= 0.0 {
@@ -1003,9 +1108,14 @@ pub fn certify(
                 let t = tt - 1;
                 sum += gamma.powi(tt as i32) * r.zeta[tt] - gamma.powi(t as i32) * r.zeta[t];
             }
-            let lhs = (sum + z0) / (z0 * gamma.powi(tt as i32));
+            let g = gamma.powi(tt as i32);
+            let lhs = (sum + z0) / (z0 * g);
             let rhs = r.zeta[tt] / z0;
-            max_dev = max_dev.max((lhs - rhs).abs() / rhs.abs().max(1.0));
+            let dev = (lhs - rhs).abs() / rhs.abs().max(1.0);
+            let tol = 1e-12 * (tt as f64 + 1.0) / g.max(f64::MIN_POSITIVE);
+            lemma_ok &= dev <= tol;
+            max_dev = max_dev.max(dev);
+            tol_used = tol_used.max(tol);
             if ratio_sum.len() <= tt {
                 ratio_sum.resize(tt + 1, (0.0, 0));
             }
@@ -1013,65 +1123,90 @@ pub fn certify(
             ratio_sum[tt].1 += 1;
         }
     }
-    let (risk_t, risk) = ratio_sum
+    let risk = ratio_sum
         .iter()
         .enumerate()
-        .map(|(t, (s, n))| (t, s / *n as f64))
-        .fold((0, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
+        .filter(|(_, (_, n))| *n >= min_at_t)
+        .map(|(t, (s, n))| (t, s / *n as f64, *n))
+        .fold(None, |a: Option<(usize, f64, usize)>, b| match a {
+            Some(x) if x.1 >= b.1 => Some(x),
+            _ => Some(b),
+        });
     claims.insert(
         "lemma2.identity".to_string(),
         DeepClaim {
             statement: "Lemma 2: Risk(π) = sup_T E[(Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] + ζ₀)/(ζ₀γ^T)] = sup_T E[ζ_T/ζ₀]".into(),
-            reading: "along every rollout with ζ₀ > 0 and every T up to its length: the telescoped form against ζ_T/ζ₀ (ζ_t = ζ(s_t,π)); the estimate is the risk sup_T of the mean of ζ_T/ζ₀ over the rollouts still running at T".into(),
-            estimate: (!ratio_sum.is_empty()).then_some(risk),
+            reading: format!(
+                "along every unperturbed rollout with ζ₀ > 0 and every T up to its length, the telescoped form against ζ_T/ζ₀ (ζ_t = ζ(s_t,π)), within a tolerance of 1e-12·(T+1)/γ^T: an algebraic identity, so this checks the arithmetic; the estimate is the risk, sup over T of the mean of ζ_T/ζ₀ over the rollouts still running at T (at least {min_at_t} of them; pooled over start states, and biased towards the rollouts that run longest)"
+            ),
+            estimate: risk.map(|r| r.1),
             interval: None,
-            holds: (!ratio_sum.is_empty()).then_some(max_dev <= 1e-9),
-            status: if ratio_sum.is_empty() { "not_applicable" } else if max_dev <= 1e-9 { "supported" } else { "refuted" },
+            holds: (!ratio_sum.is_empty()).then_some(lemma_ok),
+            status: if ratio_sum.is_empty() { "not_applicable" } else if lemma_ok { "supported" } else { "refuted" },
             assumptions: None,
-            evidence: json!({"max_relative_deviation": max_dev, "risk_at_T": risk_t, "rollouts": rs.len()}),
+            evidence: json!({
+                "max_relative_deviation": max_dev,
+                "largest_tolerance": tol_used,
+                "risk_at_T": risk.map(|r| r.0),
+                "rollouts_at_risk_T": risk.map(|r| r.2),
+                "rollouts": rs.len(),
+            }),
         },
     );
 
-    // Prop. 3's bound along each rollout, with the max drift over the dataset sample.
+    // Prop. 3: the bound is on the expectation over trajectories, so the mean telescoped sum
+    // over the rollouts still running at T is compared with it, at every T.
     let max_drift = drift.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let mut p3 = Vec::new();
-    let mut worst_p3 = Vec::new();
-    for (i, r) in rs.iter().enumerate() {
-        let mut worst_m = f64::NEG_INFINITY;
-        let mut at = 0;
-        for tt in 1..r.zeta.len() {
-            let sum = gamma.powi(tt as i32) * r.zeta[tt] - r.zeta[0];
-            let bound = (1.0 - gamma.powi(tt as i32)) / (1.0 - gamma) * max_drift;
-            if sum - bound > worst_m {
-                worst_m = sum - bound;
-                at = tt;
-            }
+    let tmax = rs.iter().map(|r| r.zeta.len()).max().unwrap_or(0);
+    let mut excess: Option<(usize, f64, f64, usize)> = None;
+    for tt in 1..tmax {
+        let sums: Vec<f64> = rs
+            .iter()
+            .filter(|r| r.zeta.len() > tt)
+            .map(|r| gamma.powi(tt as i32) * r.zeta[tt] - r.zeta[0])
+            .collect();
+        if sums.len() < min_at_t {
+            continue;
         }
-        let v = worst_m > 1e-12 * r.zeta[0].abs().max(1.0);
-        if r.zeta.len() > 1 {
-            p3.push(v);
-            if v {
-                worst_p3.push(json!({"rollout": i, "T": at, "margin": worst_m}));
-            }
+        let mean = sums.iter().sum::<f64>() / sums.len() as f64;
+        let bound = (1.0 - gamma.powi(tt as i32)) / (1.0 - gamma) * max_drift;
+        if excess.is_none_or(|e| mean - bound > e.1 - e.2) {
+            excess = Some((tt, mean, bound, sums.len()));
         }
     }
+    let individual = rs
+        .iter()
+        .filter(|r| {
+            (1..r.zeta.len()).any(|tt| {
+                gamma.powi(tt as i32) * r.zeta[tt] - r.zeta[0]
+                    > (1.0 - gamma.powi(tt as i32)) / (1.0 - gamma) * max_drift
+            })
+        })
+        .count();
     claims.insert(
         "prop3.bound".to_string(),
-        rate_claim(
-            "Prop. 3 (Eq. 78–81): Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] ≤ (1−γ^T)/(1−γ) · max_{s∈D}(γ E_{s'} ζ(s',π) − ζ(s,π))",
-            format!(
-                "the rate of rollouts where the telescoped sum exceeds the bound at some T; the max over D is the max over the {} sampled dataset states of γ·(mean over the m successors of ζ) − ζ(s,π), a lower estimate of the true max, so a violation here is evidence against the bound only as far as that estimate is close",
+        DeepClaim {
+            statement: "Prop. 3 (Eq. 78–81): E Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] ≤ (1−γ^T)/(1−γ) · max_{s∈D}(γ E_{s'} ζ(s',π) − ζ(s,π))".into(),
+            reading: format!(
+                "the largest excess, over T, of the mean telescoped sum (unperturbed rollouts still running at T, at least {min_at_t}) over the bound; the max over D is the max over the {} sampled dataset states of γ·(mean over the m successors under sampled actions) − ζ(s,π): a sample max of estimates, neither a lower nor an upper bound of the true max, and the rollouts act by --rollout-actions while the drift uses sampled actions; an estimate, not a verdict",
                 rows.len()
             ),
-            &p3,
-            s,
-            json!({
+            estimate: excess.map(|e| e.1 - e.2),
+            interval: None,
+            holds: None,
+            status: if excess.is_some() { "estimated" } else { "not_applicable" },
+            assumptions: None,
+            evidence: json!({
                 "max_drift": max_drift,
+                "at_T": excess.map(|e| e.0),
+                "mean_sum_at_T": excess.map(|e| e.1),
+                "bound_at_T": excess.map(|e| e.2),
+                "rollouts_at_T": excess.map(|e| e.3),
+                "rollouts_exceeding_the_bound_somewhere": individual,
                 "hypothesis_mean_zeta_le_c": zm <= c,
                 "dataset_mean_zeta": zm,
-                "worst": worst(worst_p3, s.worst),
             }),
-        )?,
+        },
     );
 
     let verdict = |id: &str| claims.get(id).and_then(|c| c.holds);
@@ -1450,11 +1585,15 @@ mod tests {
         let obs: Vec<f32> = d.observations[..3 * 11].to_vec();
         let n = 5;
         let z = zeta_pi(&ag, &obs, n, 42).unwrap();
-        tch::manual_seed(step_seed(42, 0) as i64);
-        let s = Tensor::from_slice(&obs)
-            .view([3, 11])
-            .repeat_interleave_self_int(n as i64, 0, None);
-        let a = tch::no_grad(|| ag.pi.sample(&s).action);
+        // The same n standard-normal vectors for every state (common random numbers).
+        tch::manual_seed(42);
+        let eps = Tensor::randn([n as i64, 3], (Kind::Float, Device::Cpu));
+        let s3 = Tensor::from_slice(&obs).view([3, 11]);
+        let (mean, log_std) = tch::no_grad(|| ag.pi.trunk(&s3));
+        let a = (mean.unsqueeze(1) + log_std.exp().unsqueeze(1) * eps.unsqueeze(0))
+            .tanh()
+            .reshape([3 * n as i64, 3]);
+        let s = s3.repeat_interleave_self_int(n as i64, 0, None);
         let q = tch::no_grad(|| ag.q.forward(&s, &a));
         let q = to_f64(&q).unwrap(); // [K, 3·n], member-major
         let k = ag.cfg.num_qs as usize;
@@ -1473,6 +1612,13 @@ mod tests {
         // Seeded: the same call gives the same values; another seed other values.
         assert_eq!(z, zeta_pi(&ag, &obs, n, 42).unwrap());
         assert_ne!(z, zeta_pi(&ag, &obs, n, 43).unwrap());
+        // One function of the state: the same state anywhere in a batch gets the same value,
+        // so the null control "M(s,â) = s" can never violate the decrease.
+        let mut again = obs[11..22].to_vec();
+        again.extend_from_slice(&obs);
+        let z2 = zeta_pi(&ag, &again, n, 42).unwrap();
+        assert_eq!(z2[0], z[1]);
+        assert_eq!(&z2[1..], &z[..]);
     }
 
     /// The successors are the simulator's M(s,â) for the actions π drew.
@@ -1493,9 +1639,9 @@ mod tests {
             })
             .collect();
         let (m, zs) = (3, 4);
-        let got = successor_zeta(&ag, EnvKind::Hopper, &states, m, zs, 9).unwrap();
+        let got = successor_zeta(&ag, EnvKind::Hopper, &states, m, zs, 9, 10).unwrap();
         let obs: Vec<f32> = states.iter().flat_map(|s| s.obs.clone()).collect();
-        let acts = sample_actions(&ag, &obs, m, step_seed(9, 0)).unwrap();
+        let acts = sample_actions(&ag, &obs, m, step_seed(10, 0)).unwrap();
         let mut env = Env::new(EnvKind::Hopper).unwrap();
         let mut next = Vec::new();
         for (i, s) in states.iter().enumerate() {
@@ -1508,7 +1654,7 @@ mod tests {
                 next.extend(st.obs.iter().map(|&x| x as f32));
             }
         }
-        let z = zeta_pi(&ag, &next, zs, step_seed(9, 1)).unwrap();
+        let z = zeta_pi(&ag, &next, zs, 9).unwrap();
         for (i, g) in got.iter().enumerate() {
             let w = &z[i * m..(i + 1) * m];
             assert_eq!(g.0, w.iter().copied().fold(f64::NEG_INFINITY, f64::max));
@@ -1537,6 +1683,7 @@ mod tests {
                 "def3.cond2",
                 "def3.lyapunov",
                 "def2.reliable",
+                "def2.perturbed",
                 "def2.recovery",
                 "thm1.reachable",
                 "lemma2.identity",
@@ -1544,6 +1691,9 @@ mod tests {
             ]
         );
         assert_eq!(a.claims["lemma2.identity"].status, "supported");
+        // Under a quantile threshold (1) holds at a rate fixed by construction: no verdict.
+        assert_eq!(a.claims["def3.cond1"].status, "by_construction");
+        assert_eq!(a.claims["def3.cond1"].holds, None);
         // The Def. 3 (1) violations are the complement of the region.
         let r = a.claims["def1.region"].estimate.unwrap();
         let v = a.claims["def3.cond1"].estimate.unwrap();
@@ -1567,6 +1717,8 @@ mod tests {
         assert_eq!(hi.claims["def3.cond1"].evidence["violations"], 0);
         assert_eq!(hi.claims["def2.reliable"].evidence["violations"], 0);
         assert_eq!(hi.claims["def2.reliable"].evidence["trials"], 12);
+        assert_eq!(hi.claims["def2.perturbed"].evidence["violations"], 0);
+        assert_ne!(hi.claims["def3.cond1"].status, "by_construction");
         // c = 0: nothing is in G, so Def. 2 has no start state.
         let lo = certify(
             &ag,
@@ -1622,7 +1774,10 @@ mod tests {
             // a perturbation inside G, and one in the middle of an excursion: neither starts one.
             r(vec![0.1, 0.1, 3.0, 3.0], vec![1, 3]),
         ];
-        assert_eq!(perturbation_excursions(&rs, 1.0), vec![true, false]);
+        assert_eq!(perturbation_excursions(&rs, 1.0), (vec![true, false], 0));
+        // Pushed out at the last state: no follow-up, censored.
+        let last = [r(vec![0.1, 0.1, 3.0], vec![2])];
+        assert_eq!(perturbation_excursions(&last, 1.0), (vec![], 1));
     }
 
     #[test]
@@ -1651,6 +1806,7 @@ mod tests {
             (|s| s.threshold = Threshold::Quantile(1.0), "--quantile"),
             (|s| s.threshold = Threshold::Given(f64::NAN), "--threshold"),
             (|s| s.confidence = 1.0, "--confidence"),
+            (|s| s.confidence = 0.5, "--confidence"),
             (|s| s.tolerated_rate = 0.0, "--rate"),
             (|s| s.perturbation = Some((-1.0, 3)), "--perturb"),
         ] {

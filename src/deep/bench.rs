@@ -50,13 +50,15 @@ impl Attack {
 pub const CANDIDATES: i64 = 50;
 
 /// The observations the actor sees under `attack` at budget ε, for true observations `obs`
-/// `[B, D]`; the draws come from libtorch's generator seeded with `seed`. No gradient.
+/// `[B, D]`; row i's draws come from libtorch's generator seeded with `seeds[i]`, so a row's
+/// attack does not depend on which other rows are in the batch (episodes that end early do not
+/// shift the others' noise). No gradient.
 pub fn attacked(
     agent: &Agent,
     obs: &Tensor,
     attack: Attack,
     eps: f64,
-    seed: u64,
+    seeds: &[u64],
 ) -> Result<Tensor> {
     if !agent.cfg.norm_input {
         return Err(Error::Usage(
@@ -70,10 +72,22 @@ pub fn attacked(
     }
     let sigma = agent.q.norm.std.shallow_clone();
     let (b, d) = (obs.size()[0], obs.size()[1]);
-    tch::manual_seed(seed as i64);
+    if seeds.len() as i64 != b {
+        return Err(Error::Usage(format!(
+            "attack: {} seeds for {b} observations",
+            seeds.len()
+        )));
+    }
     Ok(tch::no_grad(|| {
         let box_noise = |n: i64| {
-            (Tensor::rand([b, n, d], (Kind::Float, obs.device())) * 2.0 - 1.0) * eps * &sigma
+            let rows: Vec<Tensor> = seeds
+                .iter()
+                .map(|&sd| {
+                    tch::manual_seed(sd as i64);
+                    Tensor::rand([1, n, d], (Kind::Float, obs.device()))
+                })
+                .collect();
+            (Tensor::cat(&rows, 0) * 2.0 - 1.0) * eps * &sigma
         };
         match attack {
             Attack::Random => obs + box_noise(1).view([b, d]),
@@ -260,7 +274,7 @@ impl BenchTable {
             self.env,
             self.episodes,
             self.seed,
-            self.seed + self.episodes as u64 - 1
+            self.seed.wrapping_add(self.episodes as u64 - 1)
         );
         s += &format!("| condition | {} |\n", self.agents.join(" | "));
         s += &format!("|---|{}\n", "---|".repeat(self.agents.len()));
@@ -282,7 +296,7 @@ impl BenchTable {
                 for k in 0..e.returns.len() {
                     s += &format!(
                         "\"{label}\",\"{agent}\",{k},{},{},{},{}\n",
-                        self.seed + k as u64,
+                        self.seed.wrapping_add(k as u64),
                         e.returns[k],
                         e.lengths[k],
                         e.normalized[k]
@@ -387,6 +401,8 @@ mod tests {
     use crate::deep::tests::torch_rng_lock as lock;
     use tch::Device;
 
+    const SEEDS: [u64; 6] = [5, 6, 7, 8, 9, 10];
+
     fn agent(env: &str, d: usize, a: usize) -> Agent {
         let mut c = Config::preset(Algo::Rorl, env, "medium", "cpu-small", 3).unwrap();
         c.num_qs = 3;
@@ -415,13 +431,13 @@ mod tests {
         tch::manual_seed(1);
         let o = Tensor::randn([6, 11], (Kind::Float, Device::Cpu));
         for attack in [Attack::Random, Attack::ActionDiff, Attack::MinQ] {
-            let x = attacked(&ag, &o, attack, 0.1, 5).unwrap();
+            let x = attacked(&ag, &o, attack, 0.1, &SEEDS).unwrap();
             assert!(within_box(&ag, &o, &x, 0.1), "{attack:?}");
             assert!(!x.equal(&o) || attack == Attack::MinQ, "{attack:?}");
             // Seeded.
-            assert!(x.equal(&attacked(&ag, &o, attack, 0.1, 5).unwrap()));
+            assert!(x.equal(&attacked(&ag, &o, attack, 0.1, &SEEDS).unwrap()));
             // ε = 0 leaves the observation alone.
-            assert!(attacked(&ag, &o, attack, 0.0, 5).unwrap().equal(&o));
+            assert!(attacked(&ag, &o, attack, 0.0, &SEEDS).unwrap().equal(&o));
         }
         // min_Q: δ = 0 is a candidate, so the chosen δ never raises mean_j Q_j(o, π_det(o+δ)).
         let q = |x: &Tensor| {
@@ -430,16 +446,29 @@ mod tests {
                     .mean_dim(0, false, Kind::Float)
             })
         };
-        let x = attacked(&ag, &o, Attack::MinQ, 0.3, 8).unwrap();
+        let x = attacked(&ag, &o, Attack::MinQ, 0.3, &SEEDS).unwrap();
         assert!((q(&x) - q(&o)).max().double_value(&[]) <= 1e-6);
         // action_diff: the chosen δ is the candidate of largest divergence (candidates redrawn
         // with the same seed).
-        let x = attacked(&ag, &o, Attack::ActionDiff, 0.3, 9).unwrap();
-        tch::manual_seed(9);
-        let cand = o.unsqueeze(1)
-            + (Tensor::rand([6, CANDIDATES, 11], (Kind::Float, Device::Cpu)) * 2.0 - 1.0)
-                * 0.3
-                * &ag.q.norm.std;
+        let x = attacked(&ag, &o, Attack::ActionDiff, 0.3, &SEEDS).unwrap();
+        let noise: Vec<Tensor> = SEEDS
+            .iter()
+            .map(|&sd| {
+                tch::manual_seed(sd as i64);
+                Tensor::rand([1, CANDIDATES, 11], (Kind::Float, Device::Cpu))
+            })
+            .collect();
+        let cand = o.unsqueeze(1) + (Tensor::cat(&noise, 0) * 2.0 - 1.0) * 0.3 * &ag.q.norm.std;
+        // A row's attack does not depend on the other rows of the batch.
+        let head = attacked(
+            &ag,
+            &o.narrow(0, 0, 3),
+            Attack::ActionDiff,
+            0.3,
+            &SEEDS[..3],
+        )
+        .unwrap();
+        assert!(head.equal(&x.narrow(0, 0, 3)));
         let div = |x: &Tensor, n: i64| {
             tch::no_grad(|| {
                 let (m0, l0) = ag.pi.trunk(&o);
@@ -459,7 +488,7 @@ mod tests {
         let mut c = ag.cfg.clone();
         c.norm_input = false;
         let plain = Agent::new(c, 11, 3, (&[0.0; 11], &[1.0; 11]), Device::Cpu).unwrap();
-        let e = attacked(&plain, &o, Attack::Random, 0.1, 0)
+        let e = attacked(&plain, &o, Attack::Random, 0.1, &SEEDS)
             .unwrap_err()
             .to_string();
         assert!(e.contains("norm_input"), "{e}");

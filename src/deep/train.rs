@@ -466,7 +466,11 @@ pub fn evaluate_under(
             .view([idx.len() as i64, d])
             .to_device(agent.device);
         if let Some((attack, eps)) = cond.attack {
-            x = super::bench::attacked(agent, &x, attack, eps, step_seed(cond.attack_seed, t))?;
+            let seeds: Vec<u64> = idx
+                .iter()
+                .map(|&k| step_seed(step_seed(cond.attack_seed, k as u64), t))
+                .collect();
+            x = super::bench::attacked(agent, &x, attack, eps, &seeds)?;
         }
         t += 1;
         let acts = agent.act(&x).to_device(Device::Cpu).to_kind(Kind::Double);

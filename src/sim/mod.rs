@@ -350,6 +350,16 @@ impl Env {
     fn observation(&self) -> Vec<f64> {
         observe(&self.spec, &self.data)
     }
+
+    /// The observation of the state `(qpos, qvel)`, computed on the scratch simulator (the
+    /// running episode is untouched): what a dataset row's `observations` should hold for its
+    /// `infos/qpos`, `infos/qvel`.
+    pub fn observe_state(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<Vec<f64>> {
+        self.check_state(qpos, qvel)?;
+        self.scratch.reset();
+        write_state(&mut self.scratch, qpos, qvel);
+        Ok(observe(&self.spec, &self.scratch))
+    }
 }
 
 fn write_state(data: &mut MjData<Arc<MjModel>>, qpos: &[f64], qvel: &[f64]) {
