@@ -372,18 +372,7 @@ fn certify_reports_every_claim_with_intervals() {
         v["settings"]["perturbation"],
         serde_json::json!([0.05, 100])
     );
-    for id in [
-        "def1.region",
-        "def3.cond1",
-        "def3.cond2",
-        "def3.lyapunov",
-        "def2.reliable",
-        "def2.perturbed",
-        "def2.recovery",
-        "thm1.reachable",
-        "lemma2.identity",
-        "prop3.bound",
-    ] {
+    for id in luc::certificate::deep::CLAIM_IDS {
         let c = &v["claims"][id];
         assert!(c.is_object(), "{id} missing");
         if c["status"] != "not_applicable" && !["lemma2.identity", "prop3.bound"].contains(&id) {

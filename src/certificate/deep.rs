@@ -41,6 +41,21 @@ use tch::{Device, Kind, Tensor};
 
 pub const FORMAT: &str = "luc-deep-certificate/1";
 
+/// The claims of a deep certificate, in the report's order (`def2.perturbed` only with a
+/// perturbation).
+pub const CLAIM_IDS: [&str; 10] = [
+    "def1.region",
+    "def3.cond1",
+    "def3.cond2",
+    "def3.lyapunov",
+    "def2.reliable",
+    "def2.perturbed",
+    "def2.recovery",
+    "thm1.reachable",
+    "lemma2.identity",
+    "prop3.bound",
+];
+
 /// How the threshold c of Definition 1 is chosen.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 #[serde(rename_all = "kebab-case", tag = "kind", content = "value")]
@@ -1675,21 +1690,7 @@ mod tests {
             serde_json::to_string(&b).unwrap()
         );
         let ids: Vec<&str> = a.claims.keys().map(|k| k.as_str()).collect();
-        assert_eq!(
-            ids,
-            [
-                "def1.region",
-                "def3.cond1",
-                "def3.cond2",
-                "def3.lyapunov",
-                "def2.reliable",
-                "def2.perturbed",
-                "def2.recovery",
-                "thm1.reachable",
-                "lemma2.identity",
-                "prop3.bound"
-            ]
-        );
+        assert_eq!(ids, CLAIM_IDS);
         assert_eq!(a.claims["lemma2.identity"].status, "supported");
         // Under a quantile threshold (1) holds at a rate fixed by construction: no verdict.
         assert_eq!(a.claims["def3.cond1"].status, "by_construction");
@@ -1704,15 +1705,8 @@ mod tests {
         let c = certify(&ag, source(), &d, "mem", &s2, false).unwrap();
         assert_ne!(a.threshold["c"], c.threshold["c"]);
         // c above every ζ: everything is in G and no rollout leaves it.
-        let hi = certify(
-            &ag,
-            source(),
-            &d,
-            "mem",
-            &small(Threshold::Given(1e9)),
-            false,
-        )
-        .unwrap();
+        let given = |c: f64| certify(&ag, source(), &d, "mem", &small(Threshold::Given(c)), false);
+        let hi = given(1e9).unwrap();
         assert_eq!(hi.claims["def1.region"].estimate, Some(1.0));
         assert_eq!(hi.claims["def3.cond1"].evidence["violations"], 0);
         assert_eq!(hi.claims["def2.reliable"].evidence["violations"], 0);
@@ -1720,15 +1714,7 @@ mod tests {
         assert_eq!(hi.claims["def2.perturbed"].evidence["violations"], 0);
         assert_ne!(hi.claims["def3.cond1"].status, "by_construction");
         // c = 0: nothing is in G, so Def. 2 has no start state.
-        let lo = certify(
-            &ag,
-            source(),
-            &d,
-            "mem",
-            &small(Threshold::Given(0.0)),
-            false,
-        )
-        .unwrap();
+        let lo = given(0.0).unwrap();
         assert_eq!(lo.claims["def1.region"].estimate, Some(0.0));
         assert_eq!(lo.claims["def2.reliable"].status, "not_applicable");
         assert_eq!(lo.summary["exit_code"], 1);
