@@ -71,17 +71,33 @@ struct BenchArgs {
     episodes: usize,
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    #[arg(long, default_value = "cpu")]
-    device: String,
-    /// libtorch's intra-op threads (default: libtorch's own choice).
-    #[arg(long)]
-    threads: Option<i32>,
+    #[command(flatten)]
+    torch: TorchArgs,
     /// What goes to standard output: the table (md) or every evaluation (json).
     #[arg(long, value_enum, default_value = "md")]
     format: Format,
     /// Also write table.md, table.json, episodes.csv and table.svg here, each atomically.
     #[arg(long)]
     out: Option<PathBuf>,
+}
+
+/// Where the networks of `luc certify` and `luc bench` run.
+#[derive(clap::Args)]
+struct TorchArgs {
+    #[arg(long, default_value = "cpu")]
+    device: String,
+    /// libtorch's intra-op threads (default: libtorch's own choice).
+    #[arg(long)]
+    threads: Option<i32>,
+}
+
+#[cfg(all(feature = "deep", feature = "sim"))]
+impl TorchArgs {
+    /// Sets `--threads` and resolves `--device`.
+    fn device(&self) -> anyhow::Result<tch::Device> {
+        set_threads(self.threads)?;
+        Ok(luc::deep::device(&self.device)?)
+    }
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -365,11 +381,8 @@ enum Command {
         rate: f64,
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        #[arg(long, default_value = "cpu")]
-        device: String,
-        /// libtorch's intra-op threads (default: libtorch's own choice).
-        #[arg(long)]
-        threads: Option<i32>,
+        #[command(flatten)]
+        torch: TorchArgs,
         /// What goes to standard output.
         #[arg(long, value_enum, default_value = "md")]
         format: Format,
@@ -1457,10 +1470,76 @@ fn write_bench(table: &luc::deep::bench::BenchTable, common: &BenchArgs) -> anyh
     Ok(0)
 }
 
-/// The rows of a `luc bench` table, from the agents' environment.
+/// `luc bench ood|attack|noisy`.
 #[cfg(all(feature = "deep", feature = "sim"))]
-type RowsOf =
-    Box<dyn Fn(luc::sim::Kind) -> anyhow::Result<Vec<(String, luc::deep::train::Conditions)>>>;
+fn bench_command(c: BenchCommand) -> anyhow::Result<u8> {
+    use luc::deep::agent::Agent;
+    use luc::deep::bench::{self, Attack};
+    use luc::deep::train;
+    // PATH or NAME=PATH; the default name is ALGO-sSEED.
+    let load = |checkpoints: &[String], dev| -> anyhow::Result<Vec<(String, Agent)>> {
+        let mut agents = Vec::new();
+        for c in checkpoints {
+            let (label, path) = match c.split_once('=') {
+                Some((n, p)) if !n.is_empty() => (Some(n.to_string()), p),
+                _ => (None, c.as_str()),
+            };
+            let (agent, meta) = train::load_checkpoint(Path::new(path), dev)?;
+            let label = label
+                .unwrap_or_else(|| format!("{}-s{}", meta.config.algo.name(), meta.config.seed));
+            agents.push((label, agent));
+        }
+        Ok(agents)
+    };
+    let (name, agents, rows, common) = match c {
+        BenchCommand::Noisy { cells, common } => {
+            let dev = common.torch.device()?;
+            let mut agents = Vec::new();
+            for c in &cells {
+                let parsed = c.split_once('=').and_then(|(head, path)| {
+                    let (name, r) = head.split_once('@')?;
+                    Some((name.to_string(), r.parse::<f64>().ok()?, path.to_string()))
+                });
+                let Some((name, r, path)) = parsed.filter(|p| !p.0.is_empty()) else {
+                    anyhow::bail!("{c}: expected NAME@RANDOMNESS=CHECKPOINT");
+                };
+                let (agent, _) = train::load_checkpoint(Path::new(&path), dev)?;
+                agents.push((name, r, agent));
+            }
+            let cells: Vec<(String, f64, &Agent)> =
+                agents.iter().map(|(n, r, a)| (n.clone(), *r, a)).collect();
+            let table = bench::noisy(&cells, common.episodes, common.seed)?;
+            return write_bench(&table, &common);
+        }
+        BenchCommand::Ood {
+            checkpoints,
+            levels,
+            common,
+        } => {
+            let agents = load(&checkpoints, common.torch.device()?)?;
+            let rows = bench::ood_rows(&agents[0].1.cfg.env, &levels, common.seed)?;
+            ("ood", agents, rows, common)
+        }
+        BenchCommand::Attack {
+            checkpoints,
+            mode,
+            eps,
+            common,
+        } => {
+            let attack = match mode {
+                AttackArg::Random => Attack::Random,
+                AttackArg::ActionDiff => Attack::ActionDiff,
+                AttackArg::MinQ => Attack::MinQ,
+            };
+            let rows = bench::attack_rows(attack, &eps, common.seed)?;
+            let agents = load(&checkpoints, common.torch.device()?)?;
+            ("attack", agents, rows, common)
+        }
+    };
+    let named: Vec<(String, &Agent)> = agents.iter().map(|(n, a)| (n.clone(), a)).collect();
+    let table = bench::run(name, &named, &rows, common.episodes, common.seed)?;
+    write_bench(&table, &common)
+}
 
 /// `--perturb`: a Table 5 level (1 weakest … 3) of `kind`, or `SCALE:INTERVAL`.
 #[cfg(all(feature = "deep", feature = "sim"))]
@@ -1607,133 +1686,7 @@ fn train_command(c: Command) -> anyhow::Result<u8> {
             }
             Ok(0)
         }
-        Command::Bench { command } => {
-            use luc::deep::bench::{self, Attack};
-            use luc::deep::train::Conditions;
-            let (name, checkpoints, common, rows_of): (&str, Vec<String>, BenchArgs, RowsOf) =
-                match command {
-                    BenchCommand::Noisy { cells, common } => {
-                        set_threads(common.threads)?;
-                        let dev = luc::deep::device(&common.device)?;
-                        let mut agents = Vec::new();
-                        for c in &cells {
-                            let parsed = c.split_once('=').and_then(|(head, path)| {
-                                let (name, r) = head.split_once('@')?;
-                                Some((name.to_string(), r.parse::<f64>().ok()?, path.to_string()))
-                            });
-                            let Some((name, r, path)) = parsed.filter(|p| !p.0.is_empty()) else {
-                                anyhow::bail!("{c}: expected NAME@RANDOMNESS=CHECKPOINT");
-                            };
-                            let (agent, _) = train::load_checkpoint(Path::new(&path), dev)?;
-                            agents.push((name, r, agent));
-                        }
-                        let refs: Vec<(String, f64, &luc::deep::agent::Agent)> =
-                            agents.iter().map(|(n, r, a)| (n.clone(), *r, a)).collect();
-                        let table = bench::noisy(&refs, common.episodes, common.seed)?;
-                        return write_bench(&table, &common);
-                    }
-                    BenchCommand::Ood {
-                        checkpoints,
-                        levels,
-                        common,
-                    } => {
-                        let seed = common.seed;
-                        (
-                            "ood",
-                            checkpoints,
-                            common,
-                            Box::new(move |kind| {
-                                let t5 = luc::sim::Perturbed::table5(kind);
-                                levels
-                                    .iter()
-                                    .map(|&l| match l {
-                                        0 => Ok(("none".to_string(), Conditions::default())),
-                                        1..=3 => {
-                                            let (sc, iv) = t5[l - 1];
-                                            Ok((
-                                                format!("level {l}: {sc} every {iv} steps"),
-                                                Conditions {
-                                                    perturbation: Some((sc, iv)),
-                                                    perturb_seed: luc::deep::agent::step_seed(
-                                                        seed, l as u64,
-                                                    ),
-                                                    ..Conditions::default()
-                                                },
-                                            ))
-                                        }
-                                        _ => anyhow::bail!(
-                                            "--levels {l}: a Table 5 level is 1, 2 or 3 (0: none)"
-                                        ),
-                                    })
-                                    .collect()
-                            }),
-                        )
-                    }
-                    BenchCommand::Attack {
-                        checkpoints,
-                        mode,
-                        eps,
-                        common,
-                    } => {
-                        let attack = match mode {
-                            AttackArg::Random => Attack::Random,
-                            AttackArg::ActionDiff => Attack::ActionDiff,
-                            AttackArg::MinQ => Attack::MinQ,
-                        };
-                        let seed = common.seed;
-                        (
-                            "attack",
-                            checkpoints,
-                            common,
-                            Box::new(move |_| {
-                                eps.iter()
-                                    .enumerate()
-                                    .map(|(i, &e)| {
-                                        if !(e.is_finite() && e >= 0.0) {
-                                            anyhow::bail!("--eps {e}: must be finite and ≥ 0");
-                                        }
-                                        Ok(if e == 0.0 {
-                                            ("ε = 0 (no attack)".to_string(), Conditions::default())
-                                        } else {
-                                            (
-                                                format!("{} ε = {e}", attack.name()),
-                                                Conditions {
-                                                    attack: Some((attack, e)),
-                                                    attack_seed: luc::deep::agent::step_seed(
-                                                        seed, i as u64,
-                                                    ),
-                                                    ..Conditions::default()
-                                                },
-                                            )
-                                        })
-                                    })
-                                    .collect()
-                            }),
-                        )
-                    }
-                };
-            set_threads(common.threads)?;
-            let dev = luc::deep::device(&common.device)?;
-            let mut agents = Vec::new();
-            for c in &checkpoints {
-                let (label, path) = match c.split_once('=') {
-                    Some((n, p)) if !n.is_empty() => (Some(n.to_string()), p.to_string()),
-                    _ => (None, c.clone()),
-                };
-                let (agent, meta) = train::load_checkpoint(Path::new(&path), dev)?;
-                let label = label.unwrap_or_else(|| {
-                    format!("{}-s{}", meta.config.algo.name(), meta.config.seed)
-                });
-                agents.push((label, agent));
-            }
-            let kind = luc::sim::Kind::parse(&agents[0].1.cfg.env)
-                .ok_or_else(|| anyhow::anyhow!("env `{}` unknown", agents[0].1.cfg.env))?;
-            let rows = rows_of(kind)?;
-            let refs: Vec<(String, &luc::deep::agent::Agent)> =
-                agents.iter().map(|(n, a)| (n.clone(), a)).collect();
-            let table = bench::run(name, &refs, &rows, common.episodes, common.seed)?;
-            write_bench(&table, &common)
-        }
+        Command::Bench { command } => bench_command(command),
         Command::Certify {
             checkpoint,
             dataset,
@@ -1751,14 +1704,12 @@ fn train_command(c: Command) -> anyhow::Result<u8> {
             confidence,
             rate,
             seed,
-            device,
-            threads,
+            torch,
             format,
             out,
         } => {
             use luc::certificate::deep::{self, RolloutActions, Settings, Source, Threshold};
-            set_threads(threads)?;
-            let dev = luc::deep::device(&device)?;
+            let dev = torch.device()?;
             let ck = checkpoint.display().to_string();
             let bytes = std::fs::read(&checkpoint).map_err(|e| anyhow::anyhow!("{ck}: {e}"))?;
             let (agent, meta) = train::load_checkpoint(&checkpoint, dev)?;

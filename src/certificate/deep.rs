@@ -419,14 +419,16 @@ pub fn rollouts(
                 ended[i] = true;
             }
         }
-        let live: Vec<usize> = live.into_iter().filter(|&i| !ended[i]).collect();
-        if live.is_empty() {
+        // The rollouts that go on act on the observations just scored.
+        let going: Vec<usize> = (0..live.len()).filter(|&j| !ended[live[j]]).collect();
+        if going.is_empty() {
             break;
         }
-        let flat: Vec<f32> = live
+        let flat: Vec<f32> = going
             .iter()
-            .flat_map(|&i| obs[i].iter().map(|&x| x as f32))
+            .flat_map(|&j| flat[j * d..(j + 1) * d].iter().copied())
             .collect();
+        let live: Vec<usize> = going.iter().map(|&j| live[j]).collect();
         let b = live.len() as i64;
         let acts = match actions {
             RolloutActions::Mean => to_f32(

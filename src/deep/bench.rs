@@ -18,7 +18,7 @@
 //! per condition, one column per agent, the mean D4RL normalised score ± its population std) and
 //! written as CSV (one line per episode) and SVG.
 
-use super::agent::{Agent, jeffrey};
+use super::agent::{Agent, jeffrey, step_seed};
 use super::train::{Conditions, Evaluation, evaluate_under};
 use crate::error::{Error, Result};
 use serde::Serialize;
@@ -130,6 +130,59 @@ fn gather_rows(cand: &Tensor, idx: &Tensor) -> Tensor {
     let (b, d) = (cand.size()[0], cand.size()[2]);
     cand.gather(1, &idx.view([b, 1, 1]).expand([b, 1, d], false), false)
         .view([b, d])
+}
+
+/// The rows of `luc bench ood`: each of `levels` (0 none, 1–3 the Table 5 levels of `env`, weakest
+/// first), the perturbation noise of level l seeded from `(seed, l)`.
+pub fn ood_rows(env: &str, levels: &[usize], seed: u64) -> Result<Vec<(String, Conditions)>> {
+    let kind = crate::sim::Kind::parse(env)
+        .ok_or_else(|| Error::Usage(format!("{env}: not an environment")))?;
+    let t5 = crate::sim::Perturbed::table5(kind);
+    levels
+        .iter()
+        .map(|&l| match l {
+            0 => Ok(("none".to_string(), Conditions::default())),
+            1..=3 => {
+                let (sc, iv) = t5[l - 1];
+                Ok((
+                    format!("level {l}: {sc} every {iv} steps"),
+                    Conditions {
+                        perturbation: Some((sc, iv)),
+                        perturb_seed: step_seed(seed, l as u64),
+                        ..Conditions::default()
+                    },
+                ))
+            }
+            _ => Err(Error::Usage(format!(
+                "--levels {l}: a Table 5 level is 1, 2 or 3 (0: none)"
+            ))),
+        })
+        .collect()
+}
+
+/// The rows of `luc bench attack`: `attack` at each budget of `eps` (0: no attack), the noise of
+/// row i seeded from `(seed, i)`.
+pub fn attack_rows(attack: Attack, eps: &[f64], seed: u64) -> Result<Vec<(String, Conditions)>> {
+    eps.iter()
+        .enumerate()
+        .map(|(i, &e)| {
+            if !(e.is_finite() && e >= 0.0) {
+                return Err(Error::Usage(format!("--eps {e}: must be finite and ≥ 0")));
+            }
+            Ok(if e == 0.0 {
+                ("ε = 0 (no attack)".to_string(), Conditions::default())
+            } else {
+                (
+                    format!("{} ε = {e}", attack.name()),
+                    Conditions {
+                        attack: Some((attack, e)),
+                        attack_seed: step_seed(seed, i as u64),
+                        ..Conditions::default()
+                    },
+                )
+            })
+        })
+        .collect()
 }
 
 /// One benchmark: the evaluations of every agent under every condition.
