@@ -4,7 +4,9 @@
 //! - a file luc writes opens in h5py with D4RL's dtypes (`float32`, `bool`, `infos/qpos`
 //!   float64) and the same values;
 //! - a file h5py writes the way D4RL's `collect_data.py` does (gzip-chunked, `numpy.bool_` flags,
-//!   an `infos` group, extra `metadata`) reads in luc with the same values.
+//!   an `infos` group, extra `metadata`) reads in luc with the same values;
+//! - a file h5py writes in Minari's layout (`episode_ID` groups, `T+1` observations) reads as
+//!   the D4RL rows of its episodes in id order.
 //!
 //! Python comes from `$LUC_PYTHON` or the repository's `.native/venv/bin/python`; without h5py
 //! the test says it was skipped and why, and passes (`LUC_REQUIRE_H5PY=1` makes that a failure,
@@ -86,6 +88,7 @@ fn h5py_reads_ours_and_we_read_h5pys() {
         ours_in_h5py(&py, dir.path(), rows);
     }
     h5pys_in_ours(&py, dir.path());
+    minari_in_ours(&py, dir.path());
 }
 
 fn ours_in_h5py(py: &Path, dir: &Path, rows: usize) {
@@ -199,4 +202,57 @@ with h5py.File(sys.argv[1], "w") as f:
     let again = dir.join("again.hdf5");
     write_d4rl(&again, &got).unwrap();
     assert_eq!(read_d4rl(&again).unwrap(), got);
+}
+
+fn minari_in_ours(py: &Path, dir: &Path) {
+    // h5py → ours in Minari's layout, as minari's h5py storage writes it: root attributes, one
+    // group per episode with its id and step count as attributes, numpy bools, infos with T+1
+    // rows. Episode lengths 5, 3, 7 written in the order 0, 1, 10, 2 of names (10 is after 2).
+    let theirs = dir.join("main_data.hdf5");
+    run_py(
+        py,
+        r#"
+import sys, h5py, numpy as np
+lengths = {0: 5, 1: 3, 2: 7, 10: 2}
+with h5py.File(sys.argv[1], "w") as f:
+    f.attrs["dataset_id"] = "mujoco/hopper/test-v0"
+    f.attrs["total_episodes"] = len(lengths)
+    f.attrs["total_steps"] = sum(lengths.values())
+    for eid, t in lengths.items():
+        g = f.create_group(f"episode_{eid}")
+        g.attrs["id"] = eid
+        g.attrs["total_steps"] = t
+        g.create_dataset("observations", data=(eid * 100 + np.arange((t + 1) * 11)).astype(np.float32).reshape(t + 1, 11), compression="gzip")
+        g.create_dataset("actions", data=(eid + np.arange(t * 3) / 10).astype(np.float32).reshape(t, 3))
+        g.create_dataset("rewards", data=np.full(t, float(eid), dtype=np.float64))
+        g.create_dataset("terminations", data=np.arange(t) == t - 1 if eid == 1 else np.zeros(t, dtype=np.bool_))
+        g.create_dataset("truncations", data=np.arange(t) == t - 1 if eid == 2 else np.zeros(t, dtype=np.bool_))
+        i = g.create_group("infos")
+        i.create_dataset("qpos", data=(eid + np.arange((t + 1) * 6) * 1e-3).reshape(t + 1, 6))
+        i.create_dataset("qvel", data=(-eid - np.arange((t + 1) * 6) * 1e-4).reshape(t + 1, 6))
+        i.create_dataset("x_position", data=np.zeros(t + 1))
+"#,
+        &[&theirs],
+    );
+    let got = read_d4rl(&theirs).unwrap();
+    got.validate("main_data.hdf5", None).unwrap();
+    let order = [(0u64, 5usize), (1, 3), (2, 7), (10, 2)];
+    assert_eq!(got.len(), 17);
+    assert_eq!((got.obs_dim, got.act_dim), (11, 3));
+    let mut row = 0;
+    for (eid, t) in order {
+        for k in 0..t {
+            let first = (eid * 100) as f32 + (k * 11) as f32;
+            assert_eq!(got.obs(row)[0], first, "episode {eid} step {k}");
+            let next = &got.next_observations.as_ref().unwrap()[row * 11..row * 11 + 11];
+            assert_eq!(next[0], first + 11.0, "episode {eid} step {k}");
+            assert_eq!(got.rewards[row], eid as f32);
+            assert_eq!(got.terminals[row], eid == 1 && k + 1 == t);
+            assert_eq!(got.timeouts[row], eid == 2 && k + 1 == t);
+            let (w, q) = got.qpos.as_ref().unwrap();
+            let want = eid as f64 + (k * 6) as f64 * 1e-3;
+            assert!((q[row * w] - want).abs() < 1e-12, "{} vs {want}", q[row * w]);
+            row += 1;
+        }
+    }
 }

@@ -7,6 +7,9 @@
 //! way h5py writes `numpy.bool_` — an HDF5 enum `{FALSE = 0, TRUE = 1}` over a signed byte — so
 //! h5py reads them back as `bool`; on reading, that enum, plain 8-bit integers and wider types
 //! are accepted, and any value other than 0 or 1 is an error naming the row.
+//!
+//! Minari's per-episode layout is read too (`episode_ID/observations` with `T+1` rows, …; see
+//! [`read_d4rl_with`]) and turned into the same rows; luc writes only D4RL's.
 
 use super::D4rlArrays;
 use crate::error::{Error, Result};
@@ -46,70 +49,153 @@ impl ReadOptions {
     };
 }
 
-/// Reads a D4RL-layout HDF5 file (every array it has). The result is not yet validated against
-/// an environment: call [`D4rlArrays::validate`].
-pub fn read_d4rl(path: &Path) -> Result<D4rlArrays> {
-    read_d4rl_with(path, ReadOptions::ALL)
+/// Typed reads of one open file, with errors that name the file and the key.
+struct Reader {
+    f: hdf5_pure::File,
+    file: String,
 }
 
-/// Reads a D4RL-layout HDF5 file, the optional arrays only as `opts` asks (training needs neither
-/// the simulator states nor, under `qlearning_dataset`'s shift, the file's successors). The file
-/// is read as a stream, chunk by chunk, so that memory holds the arrays and not also the file.
-pub fn read_d4rl_with(path: &Path, opts: ReadOptions) -> Result<D4rlArrays> {
-    let file = path.display().to_string();
-    let f = hdf5_pure::File::open_streaming(path).map_err(|e| h5err(&file, "(file)", e))?;
-    let has = |key: &str| f.dataset(key).is_ok();
-    let open = |key: &str| {
-        f.dataset(key)
-            .map_err(|e| Error::invalid(&file, key, format!("missing or unreadable: {e}")))
-    };
-    let f32s = |key: &str| -> Result<(usize, usize, Vec<f32>)> {
-        let ds = open(key)?;
-        let (n, d) = rows_cols(&file, key, &ds.shape().map_err(|e| h5err(&file, key, e))?)?;
-        let v = ds.read_f32().map_err(|e| h5err(&file, key, e))?;
+impl Reader {
+    fn has(&self, key: &str) -> bool {
+        self.f.dataset(key).is_ok()
+    }
+
+    fn open(&self, key: &str) -> Result<hdf5_pure::Dataset> {
+        self.f
+            .dataset(key)
+            .map_err(|e| Error::invalid(&self.file, key, format!("missing or unreadable: {e}")))
+    }
+
+    fn shape(&self, key: &str, ds: &hdf5_pure::Dataset) -> Result<(usize, usize)> {
+        rows_cols(
+            &self.file,
+            key,
+            &ds.shape().map_err(|e| h5err(&self.file, key, e))?,
+        )
+    }
+
+    /// `(rows, columns, values)` of a float dataset, as f32.
+    fn f32s(&self, key: &str) -> Result<(usize, usize, Vec<f32>)> {
+        let ds = self.open(key)?;
+        let (n, d) = self.shape(key, &ds)?;
+        let v = ds.read_f32().map_err(|e| h5err(&self.file, key, e))?;
         Ok((n, d, v))
-    };
-    let f64s = |key: &str| -> Result<(usize, usize, Vec<f64>)> {
-        let ds = open(key)?;
-        let (n, d) = rows_cols(&file, key, &ds.shape().map_err(|e| h5err(&file, key, e))?)?;
-        let v = ds.read_f64().map_err(|e| h5err(&file, key, e))?;
+    }
+
+    /// `(rows, columns, values)` of a float dataset, as f64.
+    fn f64s(&self, key: &str) -> Result<(usize, usize, Vec<f64>)> {
+        let ds = self.open(key)?;
+        let (n, d) = self.shape(key, &ds)?;
+        let v = ds.read_f64().map_err(|e| h5err(&self.file, key, e))?;
         Ok((n, d, v))
-    };
-    let bools = |key: &str| -> Result<Vec<bool>> {
-        let ds = open(key)?;
-        let (_, d) = rows_cols(&file, key, &ds.shape().map_err(|e| h5err(&file, key, e))?)?;
+    }
+
+    /// One flag per row: h5py's boolean enum or an integer type, each value 0 or 1.
+    fn bools(&self, key: &str) -> Result<Vec<bool>> {
+        let ds = self.open(key)?;
+        let (_, d) = self.shape(key, &ds)?;
         if d != 1 {
-            return Err(Error::invalid(&file, key, "expected one flag per row"));
+            return Err(Error::invalid(&self.file, key, "expected one flag per row"));
         }
-        let v = ds.read_u8().map_err(|e| h5err(&file, key, e))?;
+        let v = ds.read_u8().map_err(|e| h5err(&self.file, key, e))?;
         v.iter()
             .enumerate()
             .map(|(i, &x)| match x {
                 0 => Ok(false),
                 1 => Ok(true),
                 _ => Err(Error::invalid(
-                    &file,
+                    &self.file,
                     format!("{key}[{i}]"),
                     format!("{x} is not a boolean (0 or 1)"),
                 )),
             })
             .collect()
+    }
+
+    /// The ids of the root's `episode_ID` groups, in increasing id order (Minari's layout), or
+    /// `None` when the root has none.
+    fn minari_episodes(&self) -> Result<Option<Vec<u64>>> {
+        let groups = self
+            .f
+            .root()
+            .groups()
+            .map_err(|e| h5err(&self.file, "(root)", e))?;
+        let mut ids: Vec<u64> = groups
+            .iter()
+            .filter_map(|g| g.strip_prefix("episode_")?.parse().ok())
+            .collect();
+        ids.sort_unstable();
+        Ok((!ids.is_empty()).then_some(ids))
+    }
+}
+
+/// Reads an offline dataset (every array it has): a D4RL-layout HDF5 file or a Minari dataset
+/// (its `data/main_data.hdf5`, or the dataset's directory holding it); see [`read_d4rl_with`].
+/// The result is not yet validated against an environment: call [`D4rlArrays::validate`].
+pub fn read_d4rl(path: &Path) -> Result<D4rlArrays> {
+    read_d4rl_with(path, ReadOptions::ALL)
+}
+
+/// Reads an offline dataset, the optional arrays only as `opts` asks (training needs neither
+/// the simulator states nor, under `qlearning_dataset`'s shift, the file's successors). The file
+/// is read as a stream, chunk by chunk, so that memory holds the arrays and not also the file.
+///
+/// Two layouts are read, told apart by the file's root:
+/// - D4RL's: root datasets `observations`, `actions`, `rewards`, `terminals`, `timeouts`, …;
+/// - Minari's (`minari.farama.org`, "Dataset Standards"): one root group `episode_ID` per
+///   episode, each with `observations` `[T+1, d]` (the reset observation and every step's),
+///   `actions` `[T, a]`, `rewards` `[T]`, `terminations` `[T]`, `truncations` `[T]` and an
+///   optional `infos` group whose arrays have `T+1` rows. Episodes are concatenated in id order
+///   into D4RL's rows: row t holds `observations[t]`, `actions[t]`, `rewards[t]`,
+///   `terminals = terminations[t]`, `timeouts = truncations[t]`, `next_observations =
+///   observations[t+1]` (always exact, the episodes' last observations included) and, when the
+///   episode's infos have `qpos`/`qvel`, their row t (the state that `observations[t]` shows).
+///   A Dict or Tuple observation space (a group where the array should be) is refused.
+pub fn read_d4rl_with(path: &Path, opts: ReadOptions) -> Result<D4rlArrays> {
+    let path = if path.is_dir() {
+        ["data/main_data.hdf5", "main_data.hdf5"]
+            .iter()
+            .map(|p| path.join(p))
+            .find(|p| p.is_file())
+            .ok_or_else(|| {
+                Error::invalid(
+                    &path.display().to_string(),
+                    "(directory)",
+                    "a directory is read as a Minari dataset, but it holds neither \
+                     data/main_data.hdf5 nor main_data.hdf5",
+                )
+            })?
+    } else {
+        path.to_path_buf()
     };
-    let (n_obs, obs_dim, observations) = f32s("observations")?;
-    let (_, act_dim, actions) = f32s("actions")?;
-    let (_, r_cols, rewards) = f32s("rewards")?;
+    let file = path.display().to_string();
+    let f = hdf5_pure::File::open_streaming(&path).map_err(|e| h5err(&file, "(file)", e))?;
+    let r = Reader { f, file };
+    if !r.has("observations")
+        && let Some(ids) = r.minari_episodes()?
+    {
+        return read_minari(&r, &ids, opts);
+    }
+    read_d4rl_layout(&r, opts)
+}
+
+fn read_d4rl_layout(r: &Reader, opts: ReadOptions) -> Result<D4rlArrays> {
+    let file = &r.file;
+    let (n_obs, obs_dim, observations) = r.f32s("observations")?;
+    let (_, act_dim, actions) = r.f32s("actions")?;
+    let (_, r_cols, rewards) = r.f32s("rewards")?;
     if r_cols != 1 {
         return Err(Error::invalid(
-            &file,
+            file,
             "rewards",
             "expected one reward per row",
         ));
     }
-    let next_observations = if opts.next_observations && has("next_observations") {
-        let (_, d, v) = f32s("next_observations")?;
+    let next_observations = if opts.next_observations && r.has("next_observations") {
+        let (_, d, v) = r.f32s("next_observations")?;
         if d != obs_dim {
             return Err(Error::invalid(
-                &file,
+                file,
                 "next_observations",
                 format!("width {d}, observations have {obs_dim}"),
             ));
@@ -119,8 +205,8 @@ pub fn read_d4rl_with(path: &Path, opts: ReadOptions) -> Result<D4rlArrays> {
         None
     };
     let opt = |key: &str| -> Result<Option<(usize, Vec<f64>)>> {
-        if opts.infos && has(key) {
-            let (_, d, v) = f64s(key)?;
+        if opts.infos && r.has(key) {
+            let (_, d, v) = r.f64s(key)?;
             Ok(Some((d, v)))
         } else {
             Ok(None)
@@ -132,20 +218,138 @@ pub fn read_d4rl_with(path: &Path, opts: ReadOptions) -> Result<D4rlArrays> {
         observations,
         actions,
         rewards,
-        terminals: bools("terminals")?,
-        timeouts: bools("timeouts")?,
+        terminals: r.bools("terminals")?,
+        timeouts: r.bools("timeouts")?,
         next_observations,
         qpos: opt("infos/qpos")?,
         qvel: opt("infos/qvel")?,
     };
     if n_obs != data.len() {
         return Err(Error::invalid(
-            &file,
+            file,
             "observations",
             format!("{n_obs} rows, rewards have {}", data.len()),
         ));
     }
     Ok(data)
+}
+
+/// Minari's per-episode layout (see [`read_d4rl_with`]), episodes `ids`.
+fn read_minari(r: &Reader, ids: &[u64], opts: ReadOptions) -> Result<D4rlArrays> {
+    let file = &r.file;
+    let mut d = D4rlArrays {
+        obs_dim: 0,
+        act_dim: 0,
+        observations: Vec::new(),
+        actions: Vec::new(),
+        rewards: Vec::new(),
+        terminals: Vec::new(),
+        timeouts: Vec::new(),
+        next_observations: opts.next_observations.then(Vec::new),
+        qpos: None,
+        qvel: None,
+    };
+    // Whether the first episode had infos/qpos and infos/qvel: every episode must agree.
+    let mut infos: Option<bool> = None;
+    for (e, id) in ids.iter().enumerate() {
+        let g = format!("episode_{id}");
+        let key = |k: &str| format!("{g}/{k}");
+        let obs_key = key("observations");
+        if !r.has(&obs_key) && r.f.group(&obs_key).is_ok() {
+            return Err(Error::invalid(
+                file,
+                &obs_key,
+                "a group: Dict and Tuple observation spaces are not supported (an array \
+                 [T+1, d] is expected)",
+            ));
+        }
+        let (n_obs, obs_dim, obs) = r.f32s(&obs_key)?;
+        let (t, act_dim, act) = r.f32s(&key("actions"))?;
+        let (n_rew, r_cols, rew) = r.f32s(&key("rewards"))?;
+        let term = r.bools(&key("terminations"))?;
+        let trunc = r.bools(&key("truncations"))?;
+        if e == 0 {
+            d.obs_dim = obs_dim;
+            d.act_dim = act_dim;
+        }
+        let width = |k: &str, got: usize, want: usize| {
+            if got == want {
+                Ok(())
+            } else {
+                Err(Error::invalid(
+                    file,
+                    key(k),
+                    format!("width {got}, the first episode's is {want}"),
+                ))
+            }
+        };
+        width("observations", obs_dim, d.obs_dim)?;
+        width("actions", act_dim, d.act_dim)?;
+        width("rewards", r_cols, 1)?;
+        if n_obs != t + 1 {
+            return Err(Error::invalid(
+                file,
+                &obs_key,
+                format!("{n_obs} rows for {t} actions: Minari stores T+1 observations"),
+            ));
+        }
+        for (k, n) in [
+            ("rewards", n_rew),
+            ("terminations", term.len()),
+            ("truncations", trunc.len()),
+        ] {
+            if n != t {
+                return Err(Error::invalid(
+                    file,
+                    key(k),
+                    format!("{n} rows, the episode has {t} actions"),
+                ));
+            }
+        }
+        d.observations.extend_from_slice(&obs[..t * obs_dim]);
+        if let Some(x) = d.next_observations.as_mut() {
+            x.extend_from_slice(&obs[obs_dim..]);
+        }
+        d.actions.extend_from_slice(&act);
+        d.rewards.extend_from_slice(&rew);
+        d.terminals.extend_from_slice(&term);
+        d.timeouts.extend_from_slice(&trunc);
+        if !opts.infos {
+            continue;
+        }
+        let (qp, qv) = (key("infos/qpos"), key("infos/qvel"));
+        let here = r.has(&qp) && r.has(&qv);
+        if *infos.get_or_insert(here) != here {
+            return Err(Error::invalid(
+                file,
+                if here { &qp } else { &g },
+                "infos/qpos and infos/qvel must be in every episode or in none",
+            ));
+        }
+        if !here {
+            continue;
+        }
+        for (k, slot) in [(qp, &mut d.qpos), (qv, &mut d.qvel)] {
+            let (n, w, v) = r.f64s(&k)?;
+            if n != t + 1 {
+                return Err(Error::invalid(
+                    file,
+                    &k,
+                    format!("{n} rows for {t} steps: Minari stores T+1 infos"),
+                ));
+            }
+            let (sw, sv) = slot.get_or_insert_with(|| (w, Vec::new()));
+            if *sw != w {
+                return Err(Error::invalid(
+                    file,
+                    &k,
+                    format!("width {w}, the first episode's is {sw}"),
+                ));
+            }
+            sv.extend_from_slice(&v[..t * w]);
+        }
+    }
+    Ok(d)
 }
 
 /// Writes a dataset in the D4RL layout, atomically (the whole file is built in memory, then
@@ -240,6 +444,112 @@ mod tests {
         e.qvel = None;
         write_d4rl(&p, &e).unwrap();
         assert_eq!(read_d4rl(&p).unwrap(), e);
+    }
+
+    /// A Minari file: episodes 0, 2 and 10 (read in id order, not name order), the first
+    /// terminated, the last truncated, each with `infos/qpos`/`qvel` of `T+1` rows.
+    fn minari_file(p: &Path, break_it: Option<&str>) {
+        let mut b = hdf5_pure::FileBuilder::new();
+        for (id, t) in [(10u64, 1usize), (0, 3), (2, 2)] {
+            let mut g = b.create_group(&format!("episode_{id}"));
+            let base = id as f32 * 100.0;
+            let obs_rows = if break_it == Some("obs-rows") && id == 2 { t } else { t + 1 };
+            let obs: Vec<f32> = (0..obs_rows * 2).map(|i| base + i as f32).collect();
+            g.create_dataset("observations")
+                .with_f32_data(&obs)
+                .with_shape(&[obs_rows as u64, 2]);
+            let act: Vec<f32> = (0..t).map(|i| base - i as f32).collect();
+            g.create_dataset("actions")
+                .with_f32_data(&act)
+                .with_shape(&[t as u64, 1]);
+            let rew: Vec<f32> = (0..t).map(|i| base + 0.5 * i as f32).collect();
+            g.create_dataset("rewards").with_f32_data(&rew);
+            let last = |on: bool| -> Vec<u8> { (0..t).map(|i| (on && i + 1 == t) as u8).collect() };
+            g.create_dataset("terminations").with_u8_data(&last(id == 0));
+            g.create_dataset("truncations").with_u8_data(&last(id == 10));
+            if !(break_it == Some("infos") && id == 2) {
+                let mut inf = g.create_group("infos");
+                let qpos: Vec<f64> = (0..(t + 1) * 2).map(|i| base as f64 + i as f64 * 1e-2).collect();
+                inf.create_dataset("qpos")
+                    .with_f64_data(&qpos)
+                    .with_shape(&[t as u64 + 1, 2]);
+                let qvel: Vec<f64> = (0..=t).map(|i| -(i as f64)).collect();
+                inf.create_dataset("qvel")
+                    .with_f64_data(&qvel)
+                    .with_shape(&[t as u64 + 1, 1]);
+                g.add_group(inf.finish());
+            }
+            b.add_group(g.finish());
+        }
+        b.write(p).unwrap();
+    }
+
+    #[test]
+    fn minari_episodes_become_d4rl_rows() {
+        let dir = tempfile::tempdir().unwrap();
+        let data = dir.path().join("ds").join("data");
+        std::fs::create_dir_all(&data).unwrap();
+        let p = data.join("main_data.hdf5");
+        minari_file(&p, None);
+        // The file, and the Minari dataset directory holding it, read the same.
+        let d = read_d4rl(&p).unwrap();
+        assert_eq!(read_d4rl(&dir.path().join("ds")).unwrap(), d);
+        assert_eq!((d.obs_dim, d.act_dim, d.len()), (2, 1, 6));
+        // Episode 0 (3 steps), then 2 (2 steps), then 10 (1 step).
+        assert_eq!(
+            d.observations,
+            [0., 1., 2., 3., 4., 5., 200., 201., 202., 203., 1000., 1001.]
+        );
+        assert_eq!(
+            d.next_observations.as_deref().unwrap(),
+            [2., 3., 4., 5., 6., 7., 202., 203., 204., 205., 1002., 1003.]
+        );
+        assert_eq!(d.actions, [0., -1., -2., 200., 199., 1000.]);
+        assert_eq!(d.rewards, [0., 0.5, 1., 200., 200.5, 1000.]);
+        assert_eq!(d.terminals, [false, false, true, false, false, false]);
+        assert_eq!(d.timeouts, [false, false, false, false, false, true]);
+        let (w, qpos) = d.qpos.clone().unwrap();
+        assert_eq!(w, 2);
+        assert_eq!(qpos.len(), 12);
+        assert_eq!(&qpos[6..8], [200.0, 200.01]);
+        assert_eq!(d.qvel.clone().unwrap(), (1, vec![0., -1., -2., 0., -1., 0.]));
+        d.validate("main_data.hdf5", None).unwrap();
+        // Without the optional arrays.
+        let lean = read_d4rl_with(
+            &p,
+            ReadOptions {
+                next_observations: false,
+                infos: false,
+            },
+        )
+        .unwrap();
+        assert!(lean.next_observations.is_none() && lean.qpos.is_none());
+        assert_eq!(lean.observations, d.observations);
+    }
+
+    #[test]
+    fn bad_minari_files_name_the_episode() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("m.hdf5");
+        minari_file(&p, Some("obs-rows"));
+        let e = read_d4rl(&p).unwrap_err().to_string();
+        assert!(e.contains("m.hdf5") && e.contains("episode_2/observations"), "{e}");
+        minari_file(&p, Some("infos"));
+        let e = read_d4rl(&p).unwrap_err().to_string();
+        assert!(e.contains("episode_2") && e.contains("every episode"), "{e}");
+        // Without infos asked for, the same file reads.
+        let ok = read_d4rl_with(
+            &p,
+            ReadOptions {
+                next_observations: true,
+                infos: false,
+            },
+        );
+        assert!(ok.is_ok());
+        let empty = dir.path().join("empty");
+        std::fs::create_dir_all(&empty).unwrap();
+        let e = read_d4rl(&empty).unwrap_err().to_string();
+        assert!(e.contains("main_data.hdf5"), "{e}");
     }
 
     #[test]
