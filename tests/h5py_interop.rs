@@ -251,7 +251,11 @@ with h5py.File(sys.argv[1], "w") as f:
             assert_eq!(got.timeouts[row], eid == 2 && k + 1 == t);
             let (w, q) = got.qpos.as_ref().unwrap();
             let want = eid as f64 + (k * 6) as f64 * 1e-3;
-            assert!((q[row * w] - want).abs() < 1e-12, "{} vs {want}", q[row * w]);
+            assert!(
+                (q[row * w] - want).abs() < 1e-12,
+                "{} vs {want}",
+                q[row * w]
+            );
             row += 1;
         }
     }

@@ -453,7 +453,11 @@ mod tests {
         for (id, t) in [(10u64, 1usize), (0, 3), (2, 2)] {
             let mut g = b.create_group(&format!("episode_{id}"));
             let base = id as f32 * 100.0;
-            let obs_rows = if break_it == Some("obs-rows") && id == 2 { t } else { t + 1 };
+            let obs_rows = if break_it == Some("obs-rows") && id == 2 {
+                t
+            } else {
+                t + 1
+            };
             let obs: Vec<f32> = (0..obs_rows * 2).map(|i| base + i as f32).collect();
             g.create_dataset("observations")
                 .with_f32_data(&obs)
@@ -465,11 +469,15 @@ mod tests {
             let rew: Vec<f32> = (0..t).map(|i| base + 0.5 * i as f32).collect();
             g.create_dataset("rewards").with_f32_data(&rew);
             let last = |on: bool| -> Vec<u8> { (0..t).map(|i| (on && i + 1 == t) as u8).collect() };
-            g.create_dataset("terminations").with_u8_data(&last(id == 0));
-            g.create_dataset("truncations").with_u8_data(&last(id == 10));
+            g.create_dataset("terminations")
+                .with_u8_data(&last(id == 0));
+            g.create_dataset("truncations")
+                .with_u8_data(&last(id == 10));
             if !(break_it == Some("infos") && id == 2) {
                 let mut inf = g.create_group("infos");
-                let qpos: Vec<f64> = (0..(t + 1) * 2).map(|i| base as f64 + i as f64 * 1e-2).collect();
+                let qpos: Vec<f64> = (0..(t + 1) * 2)
+                    .map(|i| base as f64 + i as f64 * 1e-2)
+                    .collect();
                 inf.create_dataset("qpos")
                     .with_f64_data(&qpos)
                     .with_shape(&[t as u64 + 1, 2]);
@@ -512,7 +520,10 @@ mod tests {
         assert_eq!(w, 2);
         assert_eq!(qpos.len(), 12);
         assert_eq!(&qpos[6..8], [200.0, 200.01]);
-        assert_eq!(d.qvel.clone().unwrap(), (1, vec![0., -1., -2., 0., -1., 0.]));
+        assert_eq!(
+            d.qvel.clone().unwrap(),
+            (1, vec![0., -1., -2., 0., -1., 0.])
+        );
         d.validate("main_data.hdf5", None).unwrap();
         // Without the optional arrays.
         let lean = read_d4rl_with(
@@ -533,10 +544,16 @@ mod tests {
         let p = dir.path().join("m.hdf5");
         minari_file(&p, Some("obs-rows"));
         let e = read_d4rl(&p).unwrap_err().to_string();
-        assert!(e.contains("m.hdf5") && e.contains("episode_2/observations"), "{e}");
+        assert!(
+            e.contains("m.hdf5") && e.contains("episode_2/observations"),
+            "{e}"
+        );
         minari_file(&p, Some("infos"));
         let e = read_d4rl(&p).unwrap_err().to_string();
-        assert!(e.contains("episode_2") && e.contains("every episode"), "{e}");
+        assert!(
+            e.contains("episode_2") && e.contains("every episode"),
+            "{e}"
+        );
         // Without infos asked for, the same file reads.
         let ok = read_d4rl_with(
             &p,
