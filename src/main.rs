@@ -84,6 +84,7 @@ struct BenchArgs {
 /// Where the networks of `luc certify` and `luc bench` run.
 #[derive(clap::Args)]
 struct TorchArgs {
+    /// cpu, cuda, cuda:N or auto.
     #[arg(long, default_value = "cpu")]
     device: String,
     /// libtorch's intra-op threads (default: libtorch's own choice).
@@ -300,9 +301,8 @@ enum Command {
         /// Override the number of gradient steps.
         #[arg(long)]
         steps: Option<u64>,
-        /// cpu, cuda, cuda:N or auto.
-        #[arg(long, default_value = "cpu")]
-        device: String,
+        #[command(flatten)]
+        torch: TorchArgs,
         /// The run directory (default `runs/ENV-KIND-ALGO-PRESET-sSEED`).
         #[arg(long, short)]
         out: Option<PathBuf>,
@@ -312,9 +312,6 @@ enum Command {
         /// Successors: `shift` (qlearning_dataset) or `file` (the file's next_observations).
         #[arg(long, value_enum, default_value = "shift")]
         next_obs: NextObsArg,
-        /// libtorch's intra-op threads (default: libtorch's own choice).
-        #[arg(long)]
-        threads: Option<i32>,
         /// Print the configuration as JSON and exit.
         #[arg(long)]
         print_config: bool,
@@ -328,8 +325,8 @@ enum Command {
         /// Episode k resets with seed SEED + k.
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        #[arg(long, default_value = "cpu")]
-        device: String,
+        #[command(flatten)]
+        torch: TorchArgs,
         #[arg(long, value_enum, default_value = "md")]
         format: Format,
     },
@@ -1591,15 +1588,13 @@ fn train_command(c: Command) -> anyhow::Result<u8> {
             config,
             seed,
             steps,
-            device,
+            torch,
             out,
             resume,
             next_obs,
-            threads,
             print_config,
         } => {
-            set_threads(threads)?;
-            let dev = luc::deep::device(&device)?;
+            let dev = torch.device()?;
             if resume && (config.is_some() || seed.is_some()) {
                 anyhow::bail!(
                     "--resume continues a run with its own configuration and seed: drop --config \
@@ -1782,13 +1777,13 @@ fn train_command(c: Command) -> anyhow::Result<u8> {
             checkpoint,
             episodes,
             seed,
-            device,
+            torch,
             format,
         } => {
             if episodes == 0 {
                 anyhow::bail!("--episodes must be at least 1");
             }
-            let dev = luc::deep::device(&device)?;
+            let dev = torch.device()?;
             let (agent, meta) = train::load_checkpoint(&checkpoint, dev)?;
             let e = train::evaluate(&agent, episodes, |k| seed.wrapping_add(k))?;
             match format {
