@@ -55,18 +55,31 @@ def certificate_table(runs, env):
     levels = sorted({lv for _, lv in reports})
     runs_ = sorted({r for r, _ in reports}, key=lambda r: (ALGOS.index(r.split("-")[0]), r))
 
-    def rate(claim):
+    def rate(claim, recovery=None):
         iv = claim.get("interval")
         if claim.get("estimate") is None or iv is None:
             return None, "—"
-        return claim["estimate"], f"{claim['estimate']:.2f} [{iv['lo']:.2f}, {iv['hi']:.2f}]"
+        txt = f"{claim['estimate']:.2f} [{iv['lo']:.2f}, {iv['hi']:.2f}]"
+        exits = claim.get("evidence", {}).get("first_exit_times", {})
+        if exits.get("median") is not None:
+            txt += f", exit t̃ {exits['median']:g}"
+        if recovery is not None and recovery.get("estimate") is not None:
+            ev = recovery.get("evidence", {})
+            txt += f", back {recovery['estimate']:.2f} of {ev.get('excursions', '?')}"
+        return claim["estimate"], txt
 
-    print("\nCertificate, Definition 2 (violation rate: the fraction of rollouts from D ∩ G that leave G; "
-          "95 % Clopper-Pearson; each checkpoint's own c):\n")
+    print("\nCertificate, Definition 2: the violation rate (the fraction of rollouts from D ∩ G that "
+          "leave G) with its 95 % Clopper-Pearson interval, the median first-exit step t̃ of those that "
+          "leave, and under perturbation the fraction of excursions out of G that return (def2.recovery, "
+          "Fig. 3); each checkpoint's own c:\n")
     head = ["run", "c", "def2.reliable"] + [f"def2.perturbed level {lv}" for lv in levels]
     print("| " + " | ".join(head) + " |")
     print("|---|" + "---|" * (len(head) - 1))
     means = {a: {k: [] for k in ["reliable"] + levels} for a in ALGOS}
+    exits = {a: {k: [] for k in ["reliable"] + levels} for a in ALGOS}
+
+    def median_exit(claim):
+        return claim.get("evidence", {}).get("first_exit_times", {}).get("median")
     for run in runs_:
         algo = run.split("-")[0]
         first = reports.get((run, levels[0]))
@@ -79,21 +92,28 @@ def certificate_table(runs, env):
             cells.append(txt)
             if est is not None:
                 means[algo]["reliable"].append(est)
+            if median_exit(first["claims"]["def2.reliable"]) is not None:
+                exits[algo]["reliable"].append(median_exit(first["claims"]["def2.reliable"]))
         for lv in levels:
             r = reports.get((run, lv))
             if r is None:
                 cells.append("—")
                 continue
-            est, txt = rate(r["claims"]["def2.perturbed"])
+            est, txt = rate(r["claims"]["def2.perturbed"], r["claims"].get("def2.recovery"))
             cells.append(txt)
             if est is not None:
                 means[algo][lv].append(est)
+            if median_exit(r["claims"]["def2.perturbed"]) is not None:
+                exits[algo][lv].append(median_exit(r["claims"]["def2.perturbed"]))
         print("| " + " | ".join(cells) + " |")
     for algo in ALGOS:
         cells = [f"**{algo.upper()} mean**", ""]
         for k in ["reliable"] + levels:
-            xs = means[algo][k]
-            cells.append(f"{statistics.mean(xs):.2f}" if xs else "—")
+            xs, ts = means[algo][k], exits[algo][k]
+            txt = f"{statistics.mean(xs):.2f}" if xs else "—"
+            if ts:
+                txt += f", exit t̃ {statistics.mean(ts):.1f}"
+            cells.append(txt)
         print("| " + " | ".join(cells) + " |")
 
 
