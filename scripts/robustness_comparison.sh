@@ -15,7 +15,7 @@
 #
 # Environment: SEEDS (default "0 1 2"), SIZE (rows per policy, default 1000000), JOBS (runs in
 # parallel, one libtorch thread each; default 2), EPISODES (per agent and condition, default 10),
-# EPS (min_Q budgets, default 0,0.05,0.1,0.15), LEVELS (certificate perturbations, default "1 2 3").
+# EPS (min_Q budgets, default 0,0.05,0.1,0.15), LEVELS (certificate perturbation levels, default 2).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ $# -gt 0 ]; then ENVS=("$@"); else ENVS=(hopper walker2d); fi
@@ -24,7 +24,7 @@ SIZE=${SIZE:-1000000}
 JOBS=${JOBS:-2}
 EPISODES=${EPISODES:-10}
 EPS=${EPS:-0,0.05,0.1,0.15}
-LEVELS=${LEVELS:-"1 2 3"}
+LEVELS=${LEVELS:-2}
 cargo build --release --features sim,deep
 LUC=target/release/luc
 OUT=runs/robustness
