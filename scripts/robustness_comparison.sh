@@ -69,8 +69,11 @@ eval_one() {
         local run=${arg%:*} level=${arg#*:}
         local dir="$OUT/$env-$run-cert-p$level"
         [ -f "$dir/report.json" ] && return 0
+        # Exit 1 is a verdict (a claim refuted), not a failure; 2 is an error.
+        local rc=0
         "$LUC" certify "$OUT/$env-$run/checkpoint.safetensors" --dataset "$data" \
-            --perturb "$level" --threads 1 --format json --out "$dir" >/dev/null 2>"$dir.log" ;;
+            --perturb "$level" --threads 1 --format json --out "$dir" >/dev/null 2>"$dir.log" || rc=$?
+        [ "$rc" -le 1 ] ;;
     esac
 }
 export -f train_one eval_one
