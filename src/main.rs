@@ -81,7 +81,7 @@ struct BenchArgs {
     out: Option<PathBuf>,
 }
 
-/// Where the networks of `luc certify` and `luc bench` run.
+/// Where the networks of `luc train`, `luc eval`, `luc certify` and `luc bench` run.
 #[derive(clap::Args)]
 struct TorchArgs {
     /// cpu, cuda, cuda:N or auto.

@@ -285,7 +285,13 @@ fn read_minari(r: &Reader, ids: &[u64], opts: ReadOptions) -> Result<D4rlArrays>
         };
         width("observations", obs_dim, d.obs_dim)?;
         width("actions", act_dim, d.act_dim)?;
-        width("rewards", r_cols, 1)?;
+        if r_cols != 1 {
+            return Err(Error::invalid(
+                file,
+                key("rewards"),
+                "expected one reward per row",
+            ));
+        }
         if n_obs != t + 1 {
             return Err(Error::invalid(
                 file,
