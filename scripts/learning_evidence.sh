@@ -24,19 +24,6 @@ for env in "${ENVS[@]}"; do
         "$LUC" dataset collect --env "$env" --kind medium --size "$SIZE" --seed 0 -o "$f"
     fi
 done
-# One run: started, or resumed from its checkpoint; marked done when it finishes.
-run_one() {
-    local env=$1 algo=$2 seed=$3
-    local out="runs/evidence/$env-medium-$algo-s$seed"
-    [ -f "$out/done" ] && return 0
-    if [ -f "$out/checkpoint.safetensors" ]; then
-        "$LUC" train --dataset "datasets/$env-medium.hdf5" --threads 1 --out "$out" --resume
-    else
-        "$LUC" train --env "$env" --dataset "datasets/$env-medium.hdf5" --algo "$algo" \
-            --preset cpu-small --seed "$seed" --threads 1 --out "$out"
-    fi >"$out.log" 2>&1 && touch "$out/done"
-}
-export -f run_one
 export LUC
 for env in "${ENVS[@]}"; do
     for algo in $ALGOS; do
@@ -44,7 +31,8 @@ for env in "${ENVS[@]}"; do
             echo "$env $algo $seed"
         done
     done
-done | xargs -P "$JOBS" -n 3 bash -c 'run_one "$@"' _
+done | xargs -P "$JOBS" -n 3 bash -c \
+    'scripts/train_run.sh "$LUC" "$1" "$2" "$3" "datasets/$1-medium.hdf5" "runs/evidence/$1-medium-$2-s$3"' _
 python3 - "${ENVS[@]}" <<'EOF'
 import json, os, statistics, subprocess, sys
 envs = sys.argv[1:]

@@ -35,18 +35,6 @@ for env in "${ENVS[@]}"; do
         "$LUC" dataset collect --env "$env" --kind medium-expert --size "$SIZE" --seed 0 -o "$f"
     fi
 done
-# One training run: started, or resumed from its checkpoint; marked done when it finishes.
-train_one() {
-    local env=$1 algo=$2 seed=$3
-    local out="$OUT/$env-$algo-s$seed" data="datasets/$env-medium-expert.hdf5"
-    [ -f "$out/done" ] && return 0
-    if [ -f "$out/checkpoint.safetensors" ]; then
-        "$LUC" train --dataset "$data" --threads 1 --out "$out" --resume
-    else
-        "$LUC" train --env "$env" --dataset "$data" --algo "$algo" --preset cpu-small \
-            --seed "$seed" --threads 1 --out "$out"
-    fi >"$out.log" 2>&1 && touch "$out/done"
-}
 # One evaluation job: a robustness table of one environment, or one certificate.
 eval_one() {
     local what=$1 env=$2 arg=${3:-}
@@ -76,7 +64,7 @@ eval_one() {
         [ "$rc" -le 1 ] ;;
     esac
 }
-export -f train_one eval_one
+export -f eval_one
 export LUC OUT SEEDS EPISODES EPS
 for env in "${ENVS[@]}"; do
     for seed in $SEEDS; do
@@ -84,7 +72,8 @@ for env in "${ENVS[@]}"; do
             echo "$env $algo $seed"
         done
     done
-done | xargs -P "$JOBS" -n 3 bash -c 'train_one "$@"' _
+done | xargs -P "$JOBS" -n 3 bash -c \
+    'scripts/train_run.sh "$LUC" "$1" "$2" "$3" "datasets/$1-medium-expert.hdf5" "$OUT/$1-$2-s$3"' _
 for env in "${ENVS[@]}"; do
     echo "ood $env"
     echo "minq $env"
