@@ -16,7 +16,7 @@
 //!
 //! `cargo bench --features deep --bench deep` (env: `LUC_BENCH_ROUNDS`, default 5;
 //! `LUC_BENCH_THREADS`, default 2; `LUC_PYTHON`, default `.native/venv/bin/python`;
-//! `LUC_BENCH_RUST_ONLY=1` skips the peer).
+//! `LUC_BENCH_RUST_ONLY=1` skips the peer; `LUC_BENCH_ALGOS=sac-n,rorl` runs only those).
 
 use luc::deep::agent::{Agent, Batch};
 use luc::deep::config::{Algo, Config};
@@ -115,11 +115,18 @@ fn main() {
         "glibc refused the allocator settings"
     );
     let b = batch();
-    let algos = [
+    let only = std::env::var("LUC_BENCH_ALGOS").ok();
+    let algos: Vec<(Algo, &str, usize)> = [
         (Algo::SacN, "sac-n", 20),
         (Algo::Rorl, "rorl", 4),
         (Algo::Luc, "luc", 4),
-    ];
+    ]
+    .into_iter()
+    .filter(|(_, name, _)| {
+        only.as_ref()
+            .is_none_or(|o| o.split(',').any(|x| x == *name))
+    })
+    .collect();
     let mut agents: Vec<Agent> = algos.iter().map(|(a, _, _)| agent(*a)).collect();
     for ag in agents.iter_mut() {
         rust_rate(ag, &b, 2); // warm-up, as the peer's

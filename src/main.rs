@@ -611,6 +611,15 @@ enum SacCommand {
         #[arg(long, short)]
         out: Option<PathBuf>,
     },
+    /// Re-run the evaluation each policy file's header records (the deterministic policy on the
+    /// SAC run's evaluation episodes at the snapshot's step, with the run's thread count) and
+    /// compare the returns. Exit 0 when every file reproduces its returns, 1 when one does not
+    /// (the environment or the policy's arithmetic differs from the run's), 2 on bad input.
+    Check {
+        /// Policy files (`luc-policy/1`), e.g. fixtures/policies/*.safetensors.
+        #[arg(required = true)]
+        policies: Vec<PathBuf>,
+    },
 }
 
 #[derive(Subcommand)]
@@ -1877,6 +1886,51 @@ fn train_command(c: Command) -> anyhow::Result<u8> {
                 s.medium_step
             );
             Ok(0)
+        }
+        Command::Sac {
+            command: SacCommand::Check { policies },
+        } => {
+            use luc::deep::behaviour::BehaviourPolicy;
+            println!(
+                "| policy | env | step | recorded mean return | now | largest difference | the run's CPU |"
+            );
+            println!("|---|---|---|---|---|---|---|");
+            let mut all = true;
+            for p in &policies {
+                let pol = BehaviourPolicy::load(p, tch::Device::Cpu)?;
+                tch::set_num_threads(pol.meta.threads);
+                let now = pol.evaluate_recorded()?;
+                let was = &pol.meta.eval;
+                let diff = if now.returns.len() == was.returns.len() {
+                    now.returns
+                        .iter()
+                        .zip(&was.returns)
+                        .map(|(a, b)| (a - b).abs())
+                        .fold(0.0, f64::max)
+                } else {
+                    f64::INFINITY
+                };
+                // The header holds the returns as JSON numbers, which round-trip f64 exactly.
+                let same = diff == 0.0;
+                all &= same;
+                println!(
+                    "| {} | {} | {} | {:.3} | {:.3} | {}{} | {} |",
+                    p.display(),
+                    pol.meta.env,
+                    pol.meta.step,
+                    was.mean_return,
+                    now.mean_return,
+                    diff,
+                    if same { "" } else { " (differs)" },
+                    pol.meta.cpu.as_deref().unwrap_or("not recorded")
+                );
+            }
+            println!(
+                "\nthis CPU: {}; libtorch {}",
+                luc::deep::cpu_signature(),
+                luc::deep::LIBTORCH_VERSION
+            );
+            Ok(if all { 0 } else { 1 })
         }
         _ => anyhow::bail!("internal: not a train command"),
     }

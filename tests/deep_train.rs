@@ -632,6 +632,24 @@ fn online_sac_writes_behaviour_policies_and_every_kind_is_collected() {
     let expert = out.join("hopper-expert.safetensors");
     assert!(medium.exists() && expert.exists());
     let (m, e) = (medium.to_str().unwrap(), expert.to_str().unwrap());
+    // On the machine that made them, both files reproduce the returns their headers record.
+    let o = luc(&["sac", "check", m, e]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert_eq!(text(&o).matches("| hopper |").count(), 2, "{}", text(&o));
+    assert!(!text(&o).contains("(differs)"), "{}", text(&o));
+    // A header whose recorded return is off by 1 is caught, the other file still passes.
+    let forged = dir.path().join("forged.safetensors");
+    forge_first_return(&medium, &forged, 1.0);
+    let o = luc(&["sac", "check", forged.to_str().unwrap(), e]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert_eq!(text(&o).matches("(differs)").count(), 1, "{}", text(&o));
+    let o = luc(&["sac", "check", "no-such-policy.safetensors"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("no-such-policy.safetensors"),
+        "{}",
+        text(&o)
+    );
     let kinds: Vec<(&str, Vec<&str>)> = vec![
         ("medium", vec!["--policy", m]),
         ("expert", vec!["--policy", e]),
@@ -715,4 +733,23 @@ fn online_sac_writes_behaviour_policies_and_every_kind_is_collected() {
     ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o).contains("a policy for hopper"), "{}", text(&o));
+}
+
+/// Copies the policy file `src` to `dst` with `delta` added to the first return of its header's
+/// recorded evaluation (safetensors: an 8-byte little-endian header length, the JSON header, the
+/// data, whose offsets are relative to the header's end).
+fn forge_first_return(src: &Path, dst: &Path, delta: f64) {
+    let bytes = std::fs::read(src).unwrap();
+    let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    let mut header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + n]).unwrap();
+    let luc = header["__metadata__"]["luc"].as_str().unwrap();
+    let mut meta: serde_json::Value = serde_json::from_str(luc).unwrap();
+    let r = meta["eval"]["returns"][0].as_f64().unwrap();
+    meta["eval"]["returns"][0] = (r + delta).into();
+    header["__metadata__"]["luc"] = meta.to_string().into();
+    let h = header.to_string().into_bytes();
+    let mut out = (h.len() as u64).to_le_bytes().to_vec();
+    out.extend_from_slice(&h);
+    out.extend_from_slice(&bytes[8 + n..]);
+    std::fs::write(dst, out).unwrap();
 }

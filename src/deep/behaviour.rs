@@ -53,6 +53,10 @@ pub struct PolicyMeta {
     /// libtorch's intra-op threads during the run (a re-run needs the same for equal bits).
     pub threads: i32,
     pub libtorch: String,
+    /// The CPU of the run ([`super::cpu_signature`]; a re-run needs the same for equal bits).
+    /// Absent in files written before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cpu: Option<String>,
 }
 
 /// Online SAC's settings.
@@ -158,6 +162,30 @@ impl BehaviourPolicy {
             meta,
             device,
         })
+    }
+
+    /// Re-runs the evaluation recorded in the header: the deterministic policy `tanh(mean)` on
+    /// the SAC run's evaluation episodes at this snapshot's step (their reset seeds
+    /// [`eval_seed`]`(seed, step / eval_every, k)`), as `luc sac train` ran it.
+    pub fn evaluate_recorded(&self) -> Result<Evaluation> {
+        let m = &self.meta;
+        let s = &m.sac;
+        if s.eval_every == 0 || m.step % s.eval_every != 0 {
+            return Err(Error::Usage(format!(
+                "step {} is not an evaluation step of the run (every {})",
+                m.step, s.eval_every
+            )));
+        }
+        let e_idx = m.step / s.eval_every;
+        super::train::rollouts(
+            &m.env,
+            (m.obs_dim as i64, m.act_dim as i64),
+            self.device,
+            s.eval_episodes,
+            |k| eval_seed(s.seed, e_idx, k),
+            &Default::default(),
+            |x, _, _| Ok(tch::no_grad(|| self.pi.deterministic(x))),
+        )
     }
 
     /// A stochastic action for `obs`, drawn with libtorch's generator seeded by `seed`.
@@ -404,6 +432,7 @@ fn policy_meta(o: &SacOptions, agent: &Agent, step: u64, eval: Evaluation) -> Po
         eval,
         threads: tch::get_num_threads(),
         libtorch: super::LIBTORCH_VERSION.into(),
+        cpu: Some(super::cpu_signature()),
     }
 }
 
@@ -509,13 +538,17 @@ pub fn medium_replay(medium: &BehaviourPolicy, progress: bool) -> Result<D4rlArr
     if !same {
         return Err(Error::Unsupported(format!(
             "re-running the SAC run (seed {}, {} steps, {} threads) did not reproduce the medium \
-             policy (it was made with libtorch {}; this is {}): the replay buffer would not be \
-             the one behind it",
+             policy (it was made with libtorch {} on CPU {}; this is libtorch {} on {}): the \
+             replay buffer would not be the one behind it. libtorch's kernels differ between \
+             CPUs, so this kind reproduces only on a CPU like the run's (`luc sac check` tells \
+             whether this one reproduces the file's recorded evaluation)",
             m.sac.seed,
             m.step,
             m.threads,
             m.libtorch,
-            super::LIBTORCH_VERSION
+            m.cpu.as_deref().unwrap_or("unrecorded"),
+            super::LIBTORCH_VERSION,
+            super::cpu_signature()
         )));
     }
     Ok(slice_rows(&data, 0, data.len()))

@@ -3,7 +3,9 @@
 //! So far this module holds the toolchain layer that the agent (issue 5) stands on (which
 //! libtorch the binary was built against and runs with, and the choice of device) and, in
 //! [`nets`], the agent's networks: the K-member critic as one batched matmul per layer and the
-//! tanh-Gaussian actor, with the reference's initialisations. The losses and training are next. The library is
+//! tanh-Gaussian actor, with the reference's initialisations; [`agent`] (the losses and the
+//! update), [`train`] (runs, checkpoints, evaluation), [`behaviour`] (online SAC and the
+//! behaviour policies) and [`bench`] (the robustness benchmarks) build on them. The library is
 //! found through `LIBTORCH` (`.cargo/config.toml`, the venv's torch package linked by
 //! `scripts/native.sh torch`), and `build.rs` gives every binary an rpath to it.
 
@@ -55,6 +57,40 @@ pub fn tune_allocator() -> bool {
         libc::mallopt(libc::M_MMAP_MAX, 0) == 1
             && libc::mallopt(libc::M_TRIM_THRESHOLD, i32::MAX) == 1
     }
+}
+
+/// The CPU this process runs on: `/proc/cpuinfo`'s model name and family, and which of the
+/// vector extensions that choose MKL's and ATen's kernels (AVX, AVX2, FMA, AVX-512F) it has.
+/// libtorch's floating-point results depend on those kernels, so a behaviour policy's recorded
+/// returns, a dataset collected from it and a re-run of its SAC run reproduce bit for bit only on
+/// a CPU with the same signature (`luc sac check` tells). `unknown` where `/proc/cpuinfo` cannot
+/// be read.
+pub fn cpu_signature() -> String {
+    let Ok(info) = std::fs::read_to_string("/proc/cpuinfo") else {
+        return "unknown".into();
+    };
+    let field = |name: &str| {
+        info.lines()
+            .find(|l| l.split(':').next().is_some_and(|k| k.trim() == name))
+            .and_then(|l| l.split_once(':'))
+            .map(|(_, v)| v.trim().to_string())
+    };
+    let flags = field("flags").unwrap_or_default();
+    let have: Vec<&str> = ["avx", "avx2", "fma", "avx512f"]
+        .into_iter()
+        .filter(|f| flags.split_whitespace().any(|x| x == *f))
+        .collect();
+    format!(
+        "{} (family {}, model {}; {})",
+        field("model name").unwrap_or_else(|| "unknown".into()),
+        field("cpu family").unwrap_or_else(|| "?".into()),
+        field("model").unwrap_or_else(|| "?".into()),
+        if have.is_empty() {
+            "no AVX".to_string()
+        } else {
+            have.join(" ")
+        }
+    )
 }
 
 /// The libtorch version read from the library's own files at build time (`build.rs`).

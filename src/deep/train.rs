@@ -430,8 +430,42 @@ pub fn evaluate_under(
     seeds: impl Fn(u64) -> u64,
     cond: &Conditions,
 ) -> Result<Evaluation> {
+    let dims = (agent.obs_dim, agent.act_dim);
+    rollouts(
+        &agent.cfg.env,
+        dims,
+        agent.device,
+        episodes,
+        seeds,
+        cond,
+        |x, idx, t| {
+            let mut x = x.shallow_clone();
+            if let Some((attack, eps)) = cond.attack {
+                let seeds: Vec<u64> = idx
+                    .iter()
+                    .map(|&k| step_seed(step_seed(cond.attack_seed, k as u64), t))
+                    .collect();
+                x = super::bench::attacked(agent, &x, attack, eps, &seeds)?;
+            }
+            Ok(agent.act(&x))
+        },
+    )
+}
+
+/// The evaluation loop of [`evaluate_under`] for any deterministic actor: `act(x, live, t)` maps
+/// the live episodes' observations `x` `[live.len(), obs_dim]` at step `t` (0-based) to their
+/// actions; `cond`'s perturbation is applied here, its attack is `act`'s to apply.
+#[cfg(feature = "sim")]
+pub(crate) fn rollouts(
+    env: &str,
+    (d, a): (i64, i64),
+    device: Device,
+    episodes: usize,
+    seeds: impl Fn(u64) -> u64,
+    cond: &Conditions,
+    act: impl Fn(&Tensor, &[usize], u64) -> Result<Tensor>,
+) -> Result<Evaluation> {
     use crate::sim::{Env, Kind as EnvKind, Perturbed};
-    let env = &agent.cfg.env;
     let kind =
         EnvKind::parse(env).ok_or_else(|| Error::Usage(format!("{env}: not an environment")))?;
     // No perturbation: a scale of 0 that never fires (the steps are the environment's own).
@@ -454,7 +488,6 @@ pub fn evaluate_under(
     let mut live: Vec<bool> = vec![true; episodes];
     let mut returns = vec![0.0; episodes];
     let mut lengths = vec![0usize; episodes];
-    let d = agent.obs_dim;
     let mut t = 0u64;
     while live.iter().any(|&l| l) {
         let idx: Vec<usize> = (0..episodes).filter(|&k| live[k]).collect();
@@ -462,21 +495,15 @@ pub fn evaluate_under(
             .iter()
             .flat_map(|&k| obs[k].iter().map(|&x| x as f32))
             .collect();
-        let mut x = Tensor::from_slice(&flat)
+        let x = Tensor::from_slice(&flat)
             .view([idx.len() as i64, d])
-            .to_device(agent.device);
-        if let Some((attack, eps)) = cond.attack {
-            let seeds: Vec<u64> = idx
-                .iter()
-                .map(|&k| step_seed(step_seed(cond.attack_seed, k as u64), t))
-                .collect();
-            x = super::bench::attacked(agent, &x, attack, eps, &seeds)?;
-        }
+            .to_device(device);
+        let acts = act(&x, &idx, t)?;
         t += 1;
-        let acts = agent.act(&x).to_device(Device::Cpu).to_kind(Kind::Double);
+        let acts = acts.to_device(Device::Cpu).to_kind(Kind::Double);
         let acts = Vec::<f64>::try_from(acts.view(-1))
             .map_err(|e| Error::Unsupported(format!("reading actions: {e}")))?;
-        let a = agent.act_dim as usize;
+        let a = a as usize;
         for (j, &k) in idx.iter().enumerate() {
             let st = envs[k].step(&acts[j * a..(j + 1) * a])?;
             returns[k] += st.reward;
