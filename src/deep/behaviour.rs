@@ -170,7 +170,7 @@ impl BehaviourPolicy {
     pub fn evaluate_recorded(&self) -> Result<Evaluation> {
         let m = &self.meta;
         let s = &m.sac;
-        if s.eval_every == 0 || m.step % s.eval_every != 0 {
+        if s.eval_every == 0 || !m.step.is_multiple_of(s.eval_every) {
             return Err(Error::Usage(format!(
                 "step {} is not an evaluation step of the run (every {})",
                 m.step, s.eval_every
