@@ -1716,7 +1716,8 @@ fn train_command(c: Command) -> anyhow::Result<u8> {
             let dev = torch.device()?;
             let ck = checkpoint.display().to_string();
             let bytes = std::fs::read(&checkpoint).map_err(|e| anyhow::anyhow!("{ck}: {e}"))?;
-            let (agent, meta) = train::load_checkpoint(&checkpoint, dev)?;
+            // The certificate's hash is of the very bytes loaded.
+            let (agent, meta) = train::load_checkpoint_bytes(&bytes, &ck, dev)?;
             let kind = luc::sim::Kind::parse(&meta.config.env)
                 .ok_or_else(|| anyhow::anyhow!("{ck}: env `{}` unknown", meta.config.env))?;
             let perturbation = match perturb.as_deref() {

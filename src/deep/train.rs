@@ -292,12 +292,21 @@ pub fn read_tensors<T: serde::de::DeserializeOwned>(
     path: &Path,
     tensors: Option<Device>,
 ) -> Result<(T, Vec<(String, Tensor)>)> {
-    let file = path.display().to_string();
     let bytes = std::fs::read(path).map_err(|e| Error::Io {
         path: path.to_path_buf(),
         source: e,
     })?;
-    let (_, md) = safetensors::SafeTensors::read_metadata(&bytes)
+    parse_tensors(&bytes, &path.display().to_string(), tensors)
+}
+
+/// [`read_tensors`] on a file's bytes already read (`file` names it in errors).
+pub fn parse_tensors<T: serde::de::DeserializeOwned>(
+    bytes: &[u8],
+    file: &str,
+    tensors: Option<Device>,
+) -> Result<(T, Vec<(String, Tensor)>)> {
+    let file = file.to_string();
+    let (_, md) = safetensors::SafeTensors::read_metadata(bytes)
         .map_err(|e| ck_err(&file, format!("not a safetensors file ({e:?})")))?;
     let text = md
         .metadata()
@@ -313,7 +322,7 @@ pub fn read_tensors<T: serde::de::DeserializeOwned>(
     })?;
     let mut out = Vec::new();
     if let Some(device) = tensors {
-        let st = safetensors::SafeTensors::deserialize(&bytes)
+        let st = safetensors::SafeTensors::deserialize(bytes)
             .map_err(|e| ck_err(&file, format!("{e:?}")))?;
         for (name, view) in st.tensors() {
             if view.dtype() != safetensors::Dtype::F32 {
@@ -376,8 +385,22 @@ pub fn read_meta(path: &Path) -> Result<CheckpointMeta> {
 
 /// Loads a checkpoint onto `device`: the agent (networks, optimisers, update count) and its header.
 pub fn load_checkpoint(path: &Path, device: Device) -> Result<(Agent, CheckpointMeta)> {
-    let file = path.display().to_string();
-    let (meta, saved) = read_tensors::<CheckpointMeta>(path, Some(device))?;
+    let bytes = std::fs::read(path).map_err(|e| Error::Io {
+        path: path.to_path_buf(),
+        source: e,
+    })?;
+    load_checkpoint_bytes(&bytes, &path.display().to_string(), device)
+}
+
+/// [`load_checkpoint`] from the file's bytes already read (`file` names it in errors), so that a
+/// caller that also hashes the file loads exactly the bytes it hashed.
+pub fn load_checkpoint_bytes(
+    bytes: &[u8],
+    file: &str,
+    device: Device,
+) -> Result<(Agent, CheckpointMeta)> {
+    let file = file.to_string();
+    let (meta, saved) = parse_tensors::<CheckpointMeta>(bytes, &file, Some(device))?;
     check_meta(&meta, &file)?;
     let (d, a) = (meta.obs_dim, meta.act_dim);
     let (m, s) = (vec![0.0; d], vec![1.0; d]);
