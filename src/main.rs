@@ -469,9 +469,23 @@ enum DatasetCommand {
         /// The random fraction of a mixture (the paper's 0.1 … 0.9).
         #[arg(long)]
         randomness: Option<f64>,
+        /// medium-replay: when the re-run does not reproduce the medium policy (another CPU's
+        /// kernels), write the re-run's replay buffer anyway, with a warning. It is then a
+        /// replay buffer of the same SAC settings to the same step, not the one behind the file.
+        #[arg(long)]
+        accept_rerun: bool,
         #[arg(long, short)]
         output: PathBuf,
     },
+}
+
+/// The policies and options of a policy-generated dataset.
+#[cfg_attr(not(feature = "deep"), allow(dead_code))]
+struct PolicyArgs {
+    policy: Option<PathBuf>,
+    expert_policy: Option<PathBuf>,
+    randomness: Option<f64>,
+    accept_rerun: bool,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -1054,6 +1068,7 @@ fn dataset_collect(c: DatasetCommand) -> anyhow::Result<u8> {
         policy,
         expert_policy,
         randomness,
+        accept_rerun,
         output,
     } = c
     else {
@@ -1065,9 +1080,23 @@ fn dataset_collect(c: DatasetCommand) -> anyhow::Result<u8> {
     if randomness.is_some() && !matches!(kind, DatasetKindArg::Mixture) {
         anyhow::bail!("--randomness is for --kind mixture only");
     }
+    if accept_rerun && !matches!(kind, DatasetKindArg::MediumReplay) {
+        anyhow::bail!("--accept-rerun is for --kind medium-replay only");
+    }
     let d = match kind {
         DatasetKindArg::Random => collect(k, DatasetKind::Random, size, seed, true)?,
-        _ => policy_collect(&env, kind, size, seed, policy, expert_policy, randomness)?,
+        _ => policy_collect(
+            &env,
+            kind,
+            size,
+            seed,
+            PolicyArgs {
+                policy,
+                expert_policy,
+                randomness,
+                accept_rerun,
+            },
+        )?,
     };
     luc::data::h5::write_d4rl(&output, &d)?;
     let rets = d.episode_returns();
@@ -1087,11 +1116,15 @@ fn policy_collect(
     kind: DatasetKindArg,
     size: usize,
     seed: u64,
-    policy: Option<PathBuf>,
-    expert_policy: Option<PathBuf>,
-    randomness: Option<f64>,
+    args: PolicyArgs,
 ) -> anyhow::Result<luc::data::D4rlArrays> {
     use luc::deep::behaviour::{self, BehaviourPolicy};
+    let PolicyArgs {
+        policy,
+        expert_policy,
+        randomness,
+        accept_rerun,
+    } = args;
     let default = |k: &str| PathBuf::from(format!("fixtures/policies/{env}-{k}.safetensors"));
     let load = |p: PathBuf, role: &str| -> anyhow::Result<BehaviourPolicy> {
         if !p.exists() {
@@ -1131,7 +1164,7 @@ fn policy_collect(
         }
         DatasetKindArg::MediumReplay => {
             let m = load(policy.unwrap_or_else(|| default("medium")), "medium")?;
-            behaviour::medium_replay(&m, true)?
+            behaviour::medium_replay(&m, accept_rerun, true)?
         }
         DatasetKindArg::Mixture => {
             let r =
@@ -1154,9 +1187,7 @@ fn policy_collect(
     _: DatasetKindArg,
     _: usize,
     _: u64,
-    _: Option<PathBuf>,
-    _: Option<PathBuf>,
-    _: Option<f64>,
+    _: PolicyArgs,
 ) -> anyhow::Result<luc::data::D4rlArrays> {
     anyhow::bail!(
         "policy-generated datasets need the behaviour policies' networks: build with --features sim,deep"

@@ -695,6 +695,43 @@ fn online_sac_writes_behaviour_policies_and_every_kind_is_collected() {
             _ => assert_eq!(rows % 400, 0, "{rows}"),
         }
     }
+    // A medium policy that its SAC run does not reach (one weight changed, as another CPU's
+    // kernels would change the last bits) stops medium-replay, unless --accept-rerun.
+    let moved = dir.path().join("moved.safetensors");
+    let mut bytes = std::fs::read(&medium).unwrap();
+    let n = bytes.len();
+    let w = f32::from_le_bytes(bytes[n - 4..].try_into().unwrap()) + 0.5;
+    bytes[n - 4..].copy_from_slice(&w.to_le_bytes());
+    std::fs::write(&moved, bytes).unwrap();
+    let replay = dir.path().join("replay.hdf5");
+    let collect_replay = |extra: &[&str]| {
+        let mut args = vec![
+            "dataset",
+            "collect",
+            "--env",
+            "hopper",
+            "--kind",
+            "medium-replay",
+            "--policy",
+            moved.to_str().unwrap(),
+            "-o",
+            replay.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        luc(&args)
+    };
+    let o = collect_replay(&[]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("did not reproduce"), "{}", text(&o));
+    assert!(!replay.exists());
+    let o = collect_replay(&["--accept-rerun"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("warning: the re-run's actor differs"),
+        "{}",
+        text(&o)
+    );
+    assert!(replay.exists());
     // Collecting is deterministic in (policy, seed).
     let a = dir.path().join("a.hdf5");
     let b = dir.path().join("b.hdf5");

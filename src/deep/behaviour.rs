@@ -520,8 +520,14 @@ pub fn sac_train(o: &SacOptions, out: &Path, progress: bool) -> Result<SacSummar
 
 /// medium-replay: re-runs the medium policy's SAC run to its step (same seed, options and thread
 /// count), checks that the actor reached is the medium policy bit for bit, and returns the replay
-/// buffer up to that step.
-pub fn medium_replay(medium: &BehaviourPolicy, progress: bool) -> Result<D4rlArrays> {
+/// buffer up to that step. When it is not (libtorch's kernels differ between CPUs), that is an
+/// error, unless `accept_rerun`: then the re-run's buffer is returned with a warning on standard
+/// error.
+pub fn medium_replay(
+    medium: &BehaviourPolicy,
+    accept_rerun: bool,
+    progress: bool,
+) -> Result<D4rlArrays> {
     let m = &medium.meta;
     tch::set_num_threads(m.threads);
     let (agent, data, _) = sac_run(&m.sac, None, Some(m.step), progress)?;
@@ -535,13 +541,32 @@ pub fn medium_replay(medium: &BehaviourPolicy, progress: bool) -> Result<D4rlArr
         && mine.iter().zip(&theirs).all(|((a, x), (b, y))| {
             a == b && x.to_device(Device::Cpu).equal(&y.to_device(Device::Cpu))
         });
-    if !same {
+    if !same && accept_rerun {
+        let diff = mine
+            .iter()
+            .zip(&theirs)
+            .map(|((_, x), (_, y))| {
+                (x.to_device(Device::Cpu) - y.to_device(Device::Cpu))
+                    .abs()
+                    .max()
+                    .double_value(&[])
+            })
+            .fold(0.0, f64::max);
+        eprintln!(
+            "warning: the re-run's actor differs from the medium policy by up to {diff:.3e} \
+             per weight (made on CPU {}; this is {}): writing the re-run's replay buffer, which \
+             is not the one behind the policy file (--accept-rerun)",
+            m.cpu.as_deref().unwrap_or("unrecorded"),
+            super::cpu_signature()
+        );
+    } else if !same {
         return Err(Error::Unsupported(format!(
             "re-running the SAC run (seed {}, {} steps, {} threads) did not reproduce the medium \
              policy (it was made with libtorch {} on CPU {}; this is libtorch {} on {}): the \
              replay buffer would not be the one behind it. libtorch's kernels differ between \
              CPUs, so this kind reproduces only on a CPU like the run's (`luc sac check` tells \
-             whether this one reproduces the file's recorded evaluation)",
+             whether this one reproduces the file's recorded evaluation; --accept-rerun writes \
+             the re-run's buffer instead)",
             m.sac.seed,
             m.step,
             m.threads,
