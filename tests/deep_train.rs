@@ -657,8 +657,8 @@ fn online_sac_writes_behaviour_policies_and_every_kind_is_collected() {
         ("mixture", vec!["--expert-policy", e, "--randomness", "0.5"]),
         ("medium-replay", vec!["--policy", m]),
     ];
-    for (kind, extra) in kinds {
-        let f = dir.path().join(format!("{kind}.hdf5"));
+    // `luc dataset collect --env hopper --kind KIND --size 600 -o OUT EXTRA…`.
+    let collect = |kind: &str, out: &Path, extra: &[&str]| {
         let mut args = vec![
             "dataset",
             "collect",
@@ -669,10 +669,14 @@ fn online_sac_writes_behaviour_policies_and_every_kind_is_collected() {
             "--size",
             "600",
             "-o",
-            f.to_str().unwrap(),
+            out.to_str().unwrap(),
         ];
-        args.extend(extra);
-        let o = luc(&args);
+        args.extend_from_slice(extra);
+        luc(&args)
+    };
+    for (kind, extra) in kinds {
+        let f = dir.path().join(format!("{kind}.hdf5"));
+        let o = collect(kind, &f, &extra);
         assert!(o.status.success(), "{kind}: {}", text(&o));
         let o = luc(&[
             "dataset",
@@ -704,27 +708,16 @@ fn online_sac_writes_behaviour_policies_and_every_kind_is_collected() {
     bytes[n - 4..].copy_from_slice(&w.to_le_bytes());
     std::fs::write(&moved, bytes).unwrap();
     let replay = dir.path().join("replay.hdf5");
-    let collect_replay = |extra: &[&str]| {
-        let mut args = vec![
-            "dataset",
-            "collect",
-            "--env",
-            "hopper",
-            "--kind",
-            "medium-replay",
-            "--policy",
-            moved.to_str().unwrap(),
-            "-o",
-            replay.to_str().unwrap(),
-        ];
-        args.extend_from_slice(extra);
-        luc(&args)
-    };
-    let o = collect_replay(&[]);
+    let mv = moved.to_str().unwrap();
+    let o = collect("medium-replay", &replay, &["--policy", mv]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("did not reproduce"), "{}", text(&o));
     assert!(!replay.exists());
-    let o = collect_replay(&["--accept-rerun"]);
+    let o = collect(
+        "medium-replay",
+        &replay,
+        &["--policy", mv, "--accept-rerun"],
+    );
     assert!(o.status.success(), "{}", text(&o));
     assert!(
         text(&o).contains("warning: the re-run's actor differs"),
@@ -736,22 +729,7 @@ fn online_sac_writes_behaviour_policies_and_every_kind_is_collected() {
     let a = dir.path().join("a.hdf5");
     let b = dir.path().join("b.hdf5");
     for f in [&a, &b] {
-        let o = luc(&[
-            "dataset",
-            "collect",
-            "--env",
-            "hopper",
-            "--kind",
-            "expert",
-            "--policy",
-            e,
-            "--size",
-            "300",
-            "--seed",
-            "9",
-            "-o",
-            f.to_str().unwrap(),
-        ]);
+        let o = collect("expert", f, &["--policy", e, "--seed", "9"]);
         assert!(o.status.success(), "{}", text(&o));
     }
     assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
