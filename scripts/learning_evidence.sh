@@ -7,7 +7,9 @@
 #   scripts/learning_evidence.sh [ENVS...]      (default: hopper halfcheetah)
 #
 # Environment: SEEDS (default "0 1 2"), ALGOS (default "bc rorl luc"), SIZE (dataset rows,
-# default 1000000), JOBS (runs in parallel, one libtorch thread each; default 2).
+# default 1000000), JOBS (runs in parallel, one libtorch thread each; default 2), OVERRIDES
+# (FIELD=VALUE pairs changed from the preset, see scripts/train_run.sh) and TAG (a name for them:
+# the runs go to runs/evidence/ENV-medium-ALGO-TAG-sSEED; needed with OVERRIDES).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ $# -gt 0 ]; then ENVS=("$@"); else ENVS=(hopper halfcheetah); fi
@@ -15,6 +17,13 @@ SEEDS=${SEEDS:-"0 1 2"}
 ALGOS=${ALGOS:-"bc rorl luc"}
 SIZE=${SIZE:-1000000}
 JOBS=${JOBS:-2}
+export OVERRIDES=${OVERRIDES:-}
+TAG=${TAG:-}
+if [ -n "$OVERRIDES" ] && [ -z "$TAG" ]; then
+    echo "learning_evidence.sh: OVERRIDES needs a TAG to name its runs" >&2
+    exit 2
+fi
+export SUFFIX=${TAG:+-$TAG}
 cargo build --release --features sim,deep
 LUC=target/release/luc
 mkdir -p datasets runs/evidence
@@ -32,12 +41,13 @@ for env in "${ENVS[@]}"; do
         done
     done
 done | xargs -P "$JOBS" -n 3 bash -c \
-    'scripts/train_run.sh "$LUC" "$1" "$2" "$3" "datasets/$1-medium.hdf5" "runs/evidence/$1-medium-$2-s$3"' _
+    'scripts/train_run.sh "$LUC" "$1" "$2" "$3" "datasets/$1-medium.hdf5" "runs/evidence/$1-medium-$2$SUFFIX-s$3"' _
 python3 - "${ENVS[@]}" <<'EOF'
 import json, os, statistics, subprocess, sys
 envs = sys.argv[1:]
 algos = os.environ.get("ALGOS", "bc rorl luc").split()
 seeds = os.environ.get("SEEDS", "0 1 2").split()
+suffix = os.environ.get("SUFFIX", "")
 print("| dataset | dataset return (normalised) | " + " | ".join(algos) + " |")
 print("|---|---|" + "---|" * len(algos))
 for env in envs:
@@ -48,7 +58,7 @@ for env in envs:
     for algo in algos:
         scores = []
         for s in seeds:
-            m = f"runs/evidence/{env}-medium-{algo}-s{s}/metrics.jsonl"
+            m = f"runs/evidence/{env}-medium-{algo}{suffix}-s{s}/metrics.jsonl"
             if not os.path.exists(m):
                 continue
             ev = [json.loads(l) for l in open(m) if '"eval"' in l]
