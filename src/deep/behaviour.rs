@@ -546,10 +546,10 @@ pub fn medium_replay(
             .iter()
             .zip(&theirs)
             .map(|((_, x), (_, y))| {
-                (x.to_device(Device::Cpu) - y.to_device(Device::Cpu))
-                    .abs()
-                    .max()
-                    .double_value(&[])
+                // Shapes that differ (a forged file) are an infinite difference, not a panic.
+                x.to_device(Device::Cpu)
+                    .f_sub(&y.to_device(Device::Cpu))
+                    .map_or(f64::INFINITY, |d| d.abs().max().double_value(&[]))
             })
             .fold(0.0, f64::max);
         eprintln!(

@@ -305,28 +305,27 @@ pub fn parse_tensors<T: serde::de::DeserializeOwned>(
     file: &str,
     tensors: Option<Device>,
 ) -> Result<(T, Vec<(String, Tensor)>)> {
-    let file = file.to_string();
     let (_, md) = safetensors::SafeTensors::read_metadata(bytes)
-        .map_err(|e| ck_err(&file, format!("not a safetensors file ({e:?})")))?;
+        .map_err(|e| ck_err(file, format!("not a safetensors file ({e:?})")))?;
     let text = md
         .metadata()
         .as_ref()
         .and_then(|m| m.get("luc"))
-        .ok_or_else(|| ck_err(&file, "no `luc` header entry: not a luc file"))?
+        .ok_or_else(|| ck_err(file, "no `luc` header entry: not a luc file"))?
         .clone();
     let de = &mut serde_json::Deserializer::from_str(&text);
     let meta: T = serde_path_to_error::deserialize(de).map_err(|e| Error::Parse {
-        file: file.clone(),
+        file: file.to_string(),
         path: format!("header.luc.{}", e.path()),
         msg: e.inner().to_string(),
     })?;
     let mut out = Vec::new();
     if let Some(device) = tensors {
         let st = safetensors::SafeTensors::deserialize(bytes)
-            .map_err(|e| ck_err(&file, format!("{e:?}")))?;
+            .map_err(|e| ck_err(file, format!("{e:?}")))?;
         for (name, view) in st.tensors() {
             if view.dtype() != safetensors::Dtype::F32 {
-                return Err(Error::invalid(&file, name, "expected float32"));
+                return Err(Error::invalid(file, name, "expected float32"));
             }
             let v: Vec<f32> = view
                 .data()
@@ -399,13 +398,12 @@ pub fn load_checkpoint_bytes(
     file: &str,
     device: Device,
 ) -> Result<(Agent, CheckpointMeta)> {
-    let file = file.to_string();
-    let (meta, saved) = parse_tensors::<CheckpointMeta>(bytes, &file, Some(device))?;
-    check_meta(&meta, &file)?;
+    let (meta, saved) = parse_tensors::<CheckpointMeta>(bytes, file, Some(device))?;
+    check_meta(&meta, file)?;
     let (d, a) = (meta.obs_dim, meta.act_dim);
     let (m, s) = (vec![0.0; d], vec![1.0; d]);
     let mut agent = Agent::new(meta.config.clone(), d, a, (&m, &s), device)?;
-    agent.load_tensors(&saved, &file)?;
+    agent.load_tensors(&saved, file)?;
     agent.step = meta.step;
     [agent.opt_q.t, agent.opt_pi.t, agent.opt_alpha.t] = meta.adam_steps;
     Ok((agent, meta))
