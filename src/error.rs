@@ -35,6 +35,14 @@ pub enum Error {
 }
 
 impl Error {
+    /// The mapper of an I/O error on `path`: `std::fs::read(p).map_err(Error::io(p))`.
+    pub fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
+        move |source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+
     pub fn invalid(file: &str, path: impl Into<String>, msg: impl Into<String>) -> Error {
         Error::Invalid {
             file: file.to_string(),

@@ -727,6 +727,10 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
             let lo = rets.iter().copied().fold(f64::INFINITY, f64::min);
             let hi = rets.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             let score = |r: f64| env.as_deref().and_then(|e| data::normalized_score(e, r));
+            let lens: Vec<usize> = d.episodes().iter().map(|&(a, b)| b - a).collect();
+            let len_mean = lens.iter().sum::<usize>() as f64 / lens.len().max(1) as f64;
+            let len_lo = lens.iter().copied().min().unwrap_or(0);
+            let len_hi = lens.iter().copied().max().unwrap_or(0);
             let info = serde_json::json!({
                 "file": name,
                 "rows": d.len(),
@@ -736,6 +740,7 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
                 "timeouts": d.timeouts.iter().filter(|&&x| x).count(),
                 "episodes": rets.len(),
                 "return": {"mean": mean, "min": lo, "max": hi},
+                "length": {"mean": len_mean, "min": len_lo, "max": len_hi},
                 "normalized_score": score(mean).map(|m| serde_json::json!({
                     "mean": m, "min": score(lo), "max": score(hi)
                 })),
@@ -757,6 +762,9 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
                     println!("episodes      {}", rets.len());
                     println!(
                         "return        mean {mean:.3}, min {lo:.3}, max {hi:.3} (undiscounted, per episode)"
+                    );
+                    println!(
+                        "length        mean {len_mean:.1}, min {len_lo}, max {len_hi} (rows per episode)"
                     );
                     if let Some(m) = score(mean) {
                         println!(

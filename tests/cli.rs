@@ -810,6 +810,10 @@ fn dataset_info_validates_and_summarises() {
     assert_eq!(j["rows"], 30);
     assert_eq!(j["episodes"], 2);
     assert_eq!(j["return"]["mean"], 15.0);
+    // Rows 0..=9 end at the terminal, rows 10..=29 at the timeout.
+    assert_eq!(j["length"]["min"], 10);
+    assert_eq!(j["length"]["max"], 20);
+    assert_eq!(j["length"]["mean"], 15.0);
     // Rows 0..28 minus the one timeout row (29 is also the last): 29 transitions.
     assert_eq!(j["transitions"], 29);
     let s = j["normalized_score"]["mean"].as_f64().unwrap();

@@ -325,18 +325,9 @@ pub fn sac_run(
     let steps = stop_at.unwrap_or(o.steps).min(o.steps);
     let mut metrics = match out {
         Some(dir) => {
-            std::fs::create_dir_all(dir.join("snapshots")).map_err(|e| Error::Io {
-                path: dir.to_path_buf(),
-                source: e,
-            })?;
+            std::fs::create_dir_all(dir.join("snapshots")).map_err(Error::io(dir))?;
             let p = dir.join("metrics.jsonl");
-            Some((
-                std::fs::File::create(&p).map_err(|e| Error::Io {
-                    path: p.clone(),
-                    source: e,
-                })?,
-                p,
-            ))
+            Some((std::fs::File::create(&p).map_err(Error::io(&p))?, p))
         }
         None => None,
     };
@@ -404,10 +395,7 @@ pub fn sac_run(
                 let mut v = serde_json::to_value(&e).expect("serialisable");
                 v["kind"] = "eval".into();
                 v["step"] = (t + 1).into();
-                writeln!(f, "{v}").map_err(|err| Error::Io {
-                    path: p.clone(),
-                    source: err,
-                })?;
+                writeln!(f, "{v}").map_err(Error::io(p))?;
             }
             evals.push((t + 1, e));
         }
@@ -500,10 +488,7 @@ pub fn sac_train(o: &SacOptions, out: &Path, progress: bool) -> Result<SacSummar
     for (name, step) in [("expert", best.0), ("medium", medium.0)] {
         let src = snapshot_path(out, step);
         let dst = out.join(format!("{}-{name}.safetensors", o.env));
-        let bytes = std::fs::read(&src).map_err(|e| Error::Io {
-            path: src.clone(),
-            source: e,
-        })?;
+        let bytes = std::fs::read(&src).map_err(Error::io(&src))?;
         crate::io::write_atomic(&dst, &bytes)?;
     }
     Ok(SacSummary {

@@ -576,10 +576,7 @@ impl Config {
     /// Reads and validates a configuration file (JSON), naming the field at fault.
     pub fn read(path: &std::path::Path) -> Result<Config> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| Error::Io {
-            path: path.to_path_buf(),
-            source: e,
-        })?;
+        let text = std::fs::read_to_string(path).map_err(Error::io(path))?;
         let c = Config::from_json(&text, &file)?;
         Ok(c)
     }

@@ -292,10 +292,7 @@ pub fn read_tensors<T: serde::de::DeserializeOwned>(
     path: &Path,
     tensors: Option<Device>,
 ) -> Result<(T, Vec<(String, Tensor)>)> {
-    let bytes = std::fs::read(path).map_err(|e| Error::Io {
-        path: path.to_path_buf(),
-        source: e,
-    })?;
+    let bytes = std::fs::read(path).map_err(Error::io(path))?;
     parse_tensors(&bytes, &path.display().to_string(), tensors)
 }
 
@@ -384,10 +381,7 @@ pub fn read_meta(path: &Path) -> Result<CheckpointMeta> {
 
 /// Loads a checkpoint onto `device`: the agent (networks, optimisers, update count) and its header.
 pub fn load_checkpoint(path: &Path, device: Device) -> Result<(Agent, CheckpointMeta)> {
-    let bytes = std::fs::read(path).map_err(|e| Error::Io {
-        path: path.to_path_buf(),
-        source: e,
-    })?;
+    let bytes = std::fs::read(path).map_err(Error::io(path))?;
     load_checkpoint_bytes(&bytes, &path.display().to_string(), device)
 }
 
@@ -699,10 +693,7 @@ pub fn train(run: &TrainRun) -> Result<TrainSummary> {
             (a, Some(s))
         }
         None => {
-            std::fs::create_dir_all(&run.out).map_err(|e| Error::Io {
-                path: run.out.clone(),
-                source: e,
-            })?;
+            std::fs::create_dir_all(&run.out).map_err(Error::io(&run.out))?;
             let text = serde_json::to_string_pretty(&cfg).expect("serialisable");
             crate::io::write_atomic(&run.out.join("config.json"), text.as_bytes())?;
             let st = (&buffer.stats.0[..], &buffer.stats.1[..]);
@@ -717,17 +708,11 @@ pub fn train(run: &TrainRun) -> Result<TrainSummary> {
         .create(true)
         .append(true)
         .open(&metrics_path)
-        .map_err(|e| Error::Io {
-            path: metrics_path.clone(),
-            source: e,
-        })?;
+        .map_err(Error::io(&metrics_path))?;
     let mut write_line = |v: serde_json::Value| -> Result<()> {
         writeln!(metrics, "{v}")
             .and_then(|_| metrics.flush())
-            .map_err(|e| Error::Io {
-                path: metrics_path.clone(),
-                source: e,
-            })
+            .map_err(Error::io(&metrics_path))
     };
     let bar = if run.progress {
         let b = indicatif::ProgressBar::new(cfg.steps);

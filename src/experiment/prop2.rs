@@ -641,14 +641,10 @@ impl Prop2Report {
     /// `dir`, listed in its `prop2-manifest.json`, are removed first, so the folder holds one run;
     /// no other file is touched.
     pub fn write_failures(&self, dir: &Path) -> Result<Vec<std::path::PathBuf>> {
-        let io = |path: &Path, e: std::io::Error| Error::Io {
-            path: path.to_path_buf(),
-            source: e,
-        };
-        std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
+        std::fs::create_dir_all(dir).map_err(Error::io(dir))?;
         let manifest = dir.join(MANIFEST);
         if manifest.exists() {
-            let text = std::fs::read_to_string(&manifest).map_err(|e| io(&manifest, e))?;
+            let text = std::fs::read_to_string(&manifest).map_err(Error::io(&manifest))?;
             let old: Vec<String> = serde_json::from_str(&text).map_err(|e| Error::Parse {
                 file: manifest.display().to_string(),
                 path: "(root)".into(),
@@ -659,7 +655,7 @@ impl Prop2Report {
                 if name.starts_with("prop2-") && !name.contains(['/', '\\']) {
                     let p = dir.join(&name);
                     if p.exists() {
-                        std::fs::remove_file(&p).map_err(|e| io(&p, e))?;
+                        std::fs::remove_file(&p).map_err(Error::io(&p))?;
                     }
                 }
             }

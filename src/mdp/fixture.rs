@@ -351,10 +351,7 @@ impl AnyInstance {
 
 /// Reads and validates a fixture file. `file` in errors is the path as given.
 pub fn load(path: &Path) -> Result<AnyInstance> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::Io {
-        path: path.to_path_buf(),
-        source: e,
-    })?;
+    let text = std::fs::read_to_string(path).map_err(Error::io(path))?;
     let stem = path
         .file_stem()
         .and_then(|s| s.to_str())
