@@ -763,9 +763,6 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
                     println!(
                         "return        mean {mean:.3}, min {lo:.3}, max {hi:.3} (undiscounted, per episode)"
                     );
-                    println!(
-                        "length        mean {len_mean:.1}, min {len_lo}, max {len_hi} (rows per episode)"
-                    );
                     if let Some(m) = score(mean) {
                         println!(
                             "normalized    mean {m:.2}, min {:.2}, max {:.2} (D4RL, 100 = expert)",
@@ -773,6 +770,9 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
                             score(hi).unwrap_or(f64::NAN)
                         );
                     }
+                    println!(
+                        "length        mean {len_mean:.1}, min {len_lo}, max {len_hi} (rows per episode)"
+                    );
                     println!(
                         "infos         qpos {}, qvel {}, next_observations {}",
                         d.qpos
