@@ -601,7 +601,8 @@ enum ExperimentCommand {
 enum SacCommand {
     /// Train online SAC (K = 2, 2 × 256, one update per step) and write: evaluation snapshots of
     /// the actor (`OUT/snapshots/`), `OUT/ENV-expert.safetensors` (the best) and
-    /// `OUT/ENV-medium.safetensors` (closest to a third of the best return), `OUT/metrics.jsonl`
+    /// `OUT/ENV-medium.safetensors` (closest to a third of the best return among the snapshots that
+    /// move forward: not standing still), `OUT/metrics.jsonl`
     /// and the replay buffer `OUT/replay.hdf5` (D4RL layout).
     Train {
         #[arg(long)]

@@ -9,7 +9,8 @@
 //! `start_steps` (Spinning Up's defaults: 1000 and 10,000). Every `eval_every` steps the
 //! deterministic policy is evaluated and the actor is written to `OUT/snapshots/`; at the end
 //! `OUT/ENV-expert.safetensors` is the best snapshot and `OUT/ENV-medium.safetensors` the one
-//! whose evaluation return is closest to a third of the best (D4RL's "medium"), and
+//! whose evaluation return is closest to a third of the best among those that move forward
+//! (D4RL's "medium"; [`pick_policies`]), and
 //! `OUT/replay.hdf5` is the whole replay buffer in the D4RL layout.
 //!
 //! D4RL rolls its behaviour policies out with **stochastic** actions; so do we: action `i` of a
@@ -472,19 +473,8 @@ pub fn sac_train(o: &SacOptions, out: &Path, progress: bool) -> Result<SacSummar
             o.steps, o.eval_every
         )));
     }
-    let best = evals
-        .iter()
-        .max_by(|a, b| a.1.mean_return.total_cmp(&b.1.mean_return))
-        .expect("non-empty");
-    let third = best.1.mean_return / 3.0;
-    let medium = evals
-        .iter()
-        .min_by(|a, b| {
-            (a.1.mean_return - third)
-                .abs()
-                .total_cmp(&(b.1.mean_return - third).abs())
-        })
-        .expect("non-empty");
+    let (best, medium) = pick_policies(&evals, env_kind(&o.env)?.healthy_reward());
+    let (best, medium) = (&evals[best], &evals[medium]);
     for (name, step) in [("expert", best.0), ("medium", medium.0)] {
         let src = snapshot_path(out, step);
         let dst = out.join(format!("{}-{name}.safetensors", o.env));
@@ -501,6 +491,55 @@ pub fn sac_train(o: &SacOptions, out: &Path, progress: bool) -> Result<SacSummar
         medium_step: medium.0,
         seconds: started.elapsed().as_secs_f64(),
     })
+}
+
+/// The forward reward per step of an evaluation: all its episodes' return over all their steps,
+/// less `healthy_reward`, the reward per step for staying upright (for the `-v4` tasks, the
+/// forward velocity less the control cost, on average). A Hopper or Walker2d that stands still
+/// scores about −0.02; `None` for an evaluation without steps.
+pub fn forward_rate(e: &Evaluation, healthy_reward: f64) -> Option<f64> {
+    let steps: usize = e.lengths.iter().sum();
+    (steps > 0).then(|| e.returns.iter().sum::<f64>() / steps as f64 - healthy_reward)
+}
+
+/// The fraction of the expert's [`forward_rate`] that a medium policy must exceed.
+pub const MEDIUM_MIN_FORWARD: f64 = 0.1;
+
+/// The behaviour policies of an online SAC run, as indices into `evals` (non-empty):
+/// `(expert, medium)`.
+/// * expert: the evaluation with the best mean return (the first on a tie);
+/// * medium: D4RL's "about one third of the expert" that moves: among the evaluations whose
+///   [`forward_rate`] is above [`MEDIUM_MIN_FORWARD`] times the expert's (and above 0), the one
+///   whose mean return is closest to a third of the best (the first on a tie); if there is
+///   none, among all of them. Hopper's and Walker2d's SAC runs pass through policies that stand
+///   still for the whole episode and earn the healthy reward (about 1000 over 1000 steps), which
+///   for Hopper is near a third of the best; D4RL's medium policies move, so those are skipped.
+pub fn pick_policies(evals: &[(u64, Evaluation)], healthy_reward: f64) -> (usize, usize) {
+    let mut best = 0;
+    for (i, e) in evals.iter().enumerate() {
+        if e.1.mean_return > evals[best].1.mean_return {
+            best = i;
+        }
+    }
+    let third = evals[best].1.mean_return / 3.0;
+    let floor = forward_rate(&evals[best].1, healthy_reward)
+        .map_or(0.0, |r| (MEDIUM_MIN_FORWARD * r).max(0.0));
+    let moving: Vec<usize> = (0..evals.len())
+        .filter(|&i| forward_rate(&evals[i].1, healthy_reward).is_some_and(|r| r > floor))
+        .collect();
+    let pool = if moving.is_empty() {
+        (0..evals.len()).collect()
+    } else {
+        moving
+    };
+    let gap = |i: usize| (evals[i].1.mean_return - third).abs();
+    let mut medium = pool[0];
+    for &i in &pool[1..] {
+        if gap(i) < gap(medium) {
+            medium = i;
+        }
+    }
+    (best, medium)
 }
 
 /// medium-replay: re-runs the medium policy's SAC run to its step (same seed, options and thread
@@ -562,4 +601,75 @@ pub fn medium_replay(
         )));
     }
     Ok(slice_rows(&data, 0, data.len()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn eval(episodes: &[(f64, usize)]) -> Evaluation {
+        let returns: Vec<f64> = episodes.iter().map(|e| e.0).collect();
+        let mean_return = returns.iter().sum::<f64>() / returns.len().max(1) as f64;
+        Evaluation {
+            lengths: episodes.iter().map(|e| e.1).collect(),
+            normalized: vec![0.0; returns.len()],
+            returns,
+            mean_return,
+            mean_normalized: 0.0,
+            std_normalized: 0.0,
+        }
+    }
+
+    fn close(a: Option<f64>, b: f64) -> bool {
+        a.is_some_and(|a| (a - b).abs() < 1e-12)
+    }
+
+    #[test]
+    fn forward_rate_is_reward_per_step_less_the_healthy_reward() {
+        // Hopper standing for 1000 steps: the healthy reward less its control cost.
+        assert!(close(forward_rate(&eval(&[(978.0, 1000); 5]), 1.0), -0.022));
+        // Hopping and falling after 250 steps: 4 per step, 3 of them forward.
+        assert!(close(forward_rate(&eval(&[(1000.0, 250); 5]), 1.0), 3.0));
+        // Over all steps, not a mean of the episodes' rates: 2900 over 2300 steps.
+        let mixed = eval(&[
+            (1000.0, 1000),
+            (1000.0, 1000),
+            (300.0, 100),
+            (300.0, 100),
+            (300.0, 100),
+        ]);
+        assert!(close(forward_rate(&mixed, 1.0), 2900.0 / 2300.0 - 1.0));
+        // HalfCheetah has no healthy reward.
+        assert!(close(forward_rate(&eval(&[(-5.0, 1000)]), 0.0), -0.005));
+        assert_eq!(forward_rate(&eval(&[]), 0.0), None);
+    }
+
+    #[test]
+    fn medium_skips_standing_policies_and_expert_is_the_best() {
+        // Seed 0's hopper run (fixtures/policies/README.md): best 2920 (forward 1.92 per step,
+        // so the floor is 0.192), a third is 973. The standing 978 is the closest but is
+        // skipped, and so is 1095 over 1000 steps (0.095 per step: barely moving).
+        let evals = vec![
+            (5_000, eval(&[(58.0, 36)])),
+            (80_000, eval(&[(978.0, 1000)])),
+            (85_000, eval(&[(1095.0, 1000)])),
+            (145_000, eval(&[(1023.0, 285)])),
+            (155_000, eval(&[(951.0, 286)])),
+            (175_000, eval(&[(2920.0, 1000)])),
+            (185_000, eval(&[(824.0, 285)])),
+        ];
+        assert_eq!(pick_policies(&evals, 1.0), (5, 4));
+        // With no healthy reward to subtract, standing is 0.978 per step forward and is kept.
+        assert_eq!(pick_policies(&evals, 0.0), (5, 1));
+        // If nothing moves forward (the expert stands too), every evaluation is a candidate.
+        let still = vec![
+            (1, eval(&[(300.0, 1000)])),
+            (2, eval(&[(900.0, 1000)])),
+            (3, eval(&[(990.0, 1000)])),
+        ];
+        assert_eq!(pick_policies(&still, 1.0), (2, 0));
+        // Ties: the first evaluation.
+        let tie = vec![(1, eval(&[(90.0, 10)])), (2, eval(&[(90.0, 10)]))];
+        assert_eq!(pick_policies(&tie, 1.0), (0, 0));
+    }
 }

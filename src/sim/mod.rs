@@ -54,6 +54,11 @@ impl Kind {
             Kind::Walker2d => "walker2d.xml",
         }
     }
+    /// The reward per step for staying healthy (Gymnasium's `healthy_reward`): 1 for Hopper and
+    /// Walker2d, 0 for HalfCheetah, which has no health rule.
+    pub fn healthy_reward(self) -> f64 {
+        self.spec().healthy_reward
+    }
     /// The `-v4` constants.
     fn spec(self) -> Spec {
         match self {
