@@ -100,6 +100,14 @@ class Policy(torch.nn.Module):
                 - torch.log(1 - a * a + 1e-6)).sum(-1)
         return a, logp, mean, log_std
 
+    def log_prob_of(self, obs, a):
+        """log π(a|s) of given actions, z = atanh(a) with 1 ± a clamped to at least 1e-6."""
+        mean, log_std = self.trunk(obs)
+        z = 0.5 * torch.log((1 + a).clamp(min=1e-6) / (1 - a).clamp(min=1e-6))
+        e = (z - mean) / log_std.exp()
+        return (-0.5 * e * e - log_std - 0.5 * math.log(2 * math.pi)
+                - torch.log(1 - a * a + 1e-6)).sum(-1)
+
     def act(self, obs):
         with torch.no_grad():
             return torch.tanh(self.trunk(obs)[0])
@@ -171,7 +179,11 @@ class Agent:
         if c["auto_alpha"]:
             alpha_loss = -(self.log_alpha * (logp.detach() + self.target_entropy)).mean()
         alpha = self.log_alpha.exp().detach()
-        policy_loss = (alpha * logp - self.q(obs, a).amin(0)).mean()
+        if self.t < c.get("policy_eval_start", 0):
+            # RORL's behaviour-cloning warm-up: the data's likelihood in place of the critic.
+            policy_loss = (alpha * logp - self.pi.log_prob_of(obs, act)).mean()
+        else:
+            policy_loss = (alpha * logp - self.q(obs, a).amin(0)).mean()
         if c["policy_smooth_reg"] > 0 and c["policy_smooth_eps"] > 0:
             mh, lh = self.pi.trunk(self.noised(obs, c["policy_smooth_eps"]))
             j = jeffrey(mean.unsqueeze(1), log_std.unsqueeze(1),

@@ -61,6 +61,9 @@ fn config(dir: &Path, algo: &str, steps: u64, edit: impl Fn(&mut serde_json::Val
     assert!(o.status.success(), "{}", text(&o));
     let mut v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     v["steps"] = steps.into();
+    // RORL's behaviour-cloning warm-up (off in the presets) for the first quarter, so that
+    // every run goes through both of the actor's losses.
+    v["policy_eval_start"] = (steps / 4).into();
     v["num_qs"] = 3.into();
     v["width"] = 32.into();
     v["num_samples"] = 2.into();

@@ -12,7 +12,7 @@
 //! one process would interleave their draws (the CLI trains one agent per process).
 
 use super::config::{Algo, Config, LucSlot};
-use super::nets::{EnsembleCritic, TanhGaussianPolicy};
+use super::nets::{EnsembleCritic, PolicySample, TanhGaussianPolicy};
 use crate::error::{Error, Result};
 use serde::Serialize;
 use tch::nn::{self, Init};
@@ -302,7 +302,9 @@ impl Agent {
     /// One gradient step on `b` (RORL's `train_from_torch`, reference §1.3), in this order:
     /// 1. actor forward on s (reparameterised); α = exp(log α) *before* this step's α update
     ///    (checklist 7);
-    /// 2. L_π = mean[α log π(ã|s) − min_j Q_j(s,ã)] + β_P·L_Psmooth, the smoothing term the max
+    /// 2. L_π = mean[α log π(ã|s) − min_j Q_j(s,ã)] + β_P·L_Psmooth (for the first
+    ///    `policy_eval_start` steps −log π(a|s) of the batch's action in place of the minimum),
+    ///    the smoothing term the max
     ///    over the n perturbed states of Jeffrey's divergence between the pre-tanh Gaussians,
     ///    gradients through both branches (checklist 3–4);
     /// 3. y = r + γ(1−d)(min_j Q̄_j(s',a') − α log π(a'|s')), a' ~ π(·|s') sampled, detached (PBRL:
@@ -366,10 +368,7 @@ impl Agent {
                 .step(std::slice::from_ref(&self.log_alpha), &g);
         }
         let alpha = self.log_alpha.exp().detach();
-        let mut policy_loss = (!pbrl_order).then(|| {
-            let q_pi = self.q.forward(&b.obs, &ps.action).amin(0, false);
-            (&alpha * &ps.log_prob - q_pi).mean(Kind::Float)
-        });
+        let mut policy_loss = (!pbrl_order).then(|| self.actor_loss(b, &ps, &alpha, t));
         let mut policy_smooth = None;
         if let Some(pl) = policy_loss.as_mut()
             && c.policy_smooth_reg > 0.0
@@ -576,8 +575,7 @@ impl Agent {
         let g = Tensor::run_backward(&[&q_loss], &self.q_params, false, false);
         self.opt_q.step(&self.q_params, &g);
         if pbrl_order {
-            let q_pi = self.q.forward(&b.obs, &ps.action).amin(0, false);
-            let pl = (&alpha * &ps.log_prob - q_pi).mean(Kind::Float);
+            let pl = self.actor_loss(b, &ps, &alpha, t);
             out.policy_loss = pl.double_value(&[]);
             self.check(&out)?;
             let g = Tensor::run_backward(&[&pl], &self.pi_params, false, false);
@@ -592,6 +590,18 @@ impl Agent {
         });
         self.step += 1;
         Ok(out)
+    }
+
+    /// The actor's loss before smoothing: mean[α log π(ã|s) − min_j Q_j(s,ã)], or during RORL's
+    /// behaviour-cloning warm-up (step `t` below `policy_eval_start`) mean[α log π(ã|s) −
+    /// log π(a|s)] with a the batch's action (RORL's `train_from_torch`).
+    fn actor_loss(&self, b: &Batch, ps: &PolicySample, alpha: &Tensor, t: u64) -> Tensor {
+        let fit = if t < self.cfg.policy_eval_start {
+            self.pi.log_prob_of(&b.obs, &b.act)
+        } else {
+            self.q.forward(&b.obs, &ps.action).amin(0, false)
+        };
+        (alpha * &ps.log_prob - fit).mean(Kind::Float)
     }
 
     fn check(&self, l: &Losses) -> Result<()> {
@@ -717,6 +727,63 @@ mod tests {
             .iter()
             .zip(b.named_tensors())
             .all(|((n1, x), (n2, y))| n1 == &n2 && x.equal(&y))
+    }
+
+    /// Trains `c` for `steps` with its critic's weights scaled by `scale` at the start.
+    fn train_scaled_critic(c: Config, steps: u64, scale: f64) -> Agent {
+        let mut ag = agent(c);
+        tch::no_grad(|| {
+            for (n, t) in ag.named_tensors() {
+                // The weights only: the normalisation buffers also scale the perturbations.
+                if n.starts_with("q.") && !n.contains("norm") {
+                    let _ = t.shallow_clone().g_mul_scalar_(scale);
+                }
+            }
+        });
+        for t in 0..steps {
+            ag.update(&batch(100 + t as i64, 11, 3, 8)).unwrap();
+        }
+        ag
+    }
+
+    fn same_actor(a: &Agent, b: &Agent) -> bool {
+        a.named_tensors()
+            .iter()
+            .zip(b.named_tensors())
+            .filter(|(n, _)| n.0.starts_with("pi.") || n.0.starts_with("opt.pi"))
+            .all(|((_, x), (_, y))| x.equal(&y))
+    }
+
+    #[test]
+    fn the_warm_up_fits_the_actor_to_the_data_without_the_critic() {
+        let _g = lock();
+        // During RORL's `policy_eval_start` the actor's loss has no critic in it: a different
+        // critic leaves the actor as it is. After it, and without it, the critic steers the actor.
+        let mut warm = small(Algo::Rorl);
+        warm.policy_eval_start = 3;
+        let a = train_scaled_critic(warm.clone(), 3, 1.0);
+        let b = train_scaled_critic(warm.clone(), 3, 1.5);
+        assert!(same_actor(&a, &b));
+        let a = train_scaled_critic(warm.clone(), 5, 1.0);
+        let b = train_scaled_critic(warm, 5, 1.5);
+        assert!(!same_actor(&a, &b));
+        let a = train_scaled_critic(small(Algo::Rorl), 3, 1.0);
+        let b = train_scaled_critic(small(Algo::Rorl), 3, 1.5);
+        assert!(!same_actor(&a, &b));
+        // The warm-up raises the likelihood of the batch's actions.
+        let mut c = small(Algo::Rorl);
+        c.policy_eval_start = 200;
+        let mut ag = agent(c);
+        let b = batch(5, 11, 3, 8);
+        let ll = |ag: &Agent| {
+            tch::no_grad(|| ag.pi.log_prob_of(&b.obs, &b.act).mean(Kind::Float)).double_value(&[])
+        };
+        let first = ll(&ag);
+        for _ in 0..150 {
+            ag.update(&b).unwrap();
+        }
+        let last = ll(&ag);
+        assert!(last > first + 0.5, "{first} → {last}");
     }
 
     #[test]

@@ -146,6 +146,14 @@ pub struct Config {
     pub deterministic_backup: bool,
     /// n, the perturbed copies of each state (RORL `num_samples`).
     pub num_samples: i64,
+    /// RORL's `policy_eval_start`: for the first this many steps the actor's loss is behaviour
+    /// cloning, mean[α log π(ã|s) − log π(a|s)] with a the dataset's action, in place of
+    /// mean[α log π(ã|s) − min_j Q_j(s,ã)] (the smoothing term, the critic and α train as
+    /// always). The reference sets 0; configurations saved without the field read 0. (The
+    /// reference's `get_log_probs` skips `norm_input`'s normalisation; luc's likelihood runs
+    /// through the same normalised actor as every other pass.)
+    #[serde(default)]
+    pub policy_eval_start: u64,
     /// ε_P, β_P: policy smoothing (Jeffrey's divergence, max over samples).
     pub policy_smooth_eps: f64,
     pub policy_smooth_reg: f64,
@@ -314,6 +322,7 @@ impl Config {
             target_entropy: None,
             norm_input: true,
             deterministic_backup: false,
+            policy_eval_start: 0,
             num_samples: t.n,
             policy_smooth_eps: t.eps_p,
             policy_smooth_reg: t.beta_p,
@@ -655,6 +664,13 @@ mod tests {
                 r
             );
         }
+        // RORL's behaviour-cloning warm-up is off in every preset, as in the reference.
+        for algo in [Algo::SacN, Algo::Rorl, Algo::Luc, Algo::Pbrl, Algo::Bc] {
+            for preset in ["benchmark", "cpu-small"] {
+                let c = Config::preset(algo, "hopper", "medium", preset, 0).unwrap();
+                assert_eq!(c.policy_eval_start, 0, "{algo:?} {preset}");
+            }
+        }
         assert!(Config::preset(Algo::Rorl, "hopper", "expert", "attack", 0).is_err());
         assert!(Config::preset(Algo::Rorl, "ant", "medium", "benchmark", 0).is_err());
     }
@@ -681,6 +697,18 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("needs a `pbrl` section"), "{e}");
+        // A configuration saved before `policy_eval_start` existed reads it as 0 (no warm-up).
+        let mut old: serde_json::Value = serde_json::from_str(&text).unwrap();
+        old.as_object_mut().unwrap().remove("policy_eval_start");
+        let read = Config::from_json(&old.to_string(), "old.json").unwrap();
+        assert_eq!(read.policy_eval_start, 0);
+        assert_eq!(
+            Config {
+                policy_eval_start: c.policy_eval_start,
+                ..read
+            },
+            c
+        );
         let mut r = Config::preset(Algo::SacN, "hopper", "medium", "cpu-small", 3).unwrap();
         r.q_smooth_reg = 1.0;
         assert!(

@@ -280,6 +280,21 @@ impl TanhGaussianPolicy {
         }
     }
 
+    /// `log π(a|s)` of given actions `a` `[B, act_dim]` (the behaviour-cloning warm-up's
+    /// likelihood, RORL's `get_log_probs`): z = atanh(a) with 1 ± a clamped to at least 1e-6
+    /// (rlkit's `atanh`, so actions at ±1 stay finite), then the density of [`Self::sample`].
+    pub fn log_prob_of(&self, obs: &Tensor, act: &Tensor) -> Tensor {
+        let (mean, log_std) = self.trunk(obs);
+        let z = ((act + 1.0).clamp_min(1e-6) / (act * -1.0 + 1.0).clamp_min(1e-6)).log() * 0.5;
+        let e = (z - &mean) / log_std.exp();
+        let log_normal = -(&e * &e) * 0.5 - &log_std - 0.5 * (2.0 * std::f64::consts::PI).ln();
+        (log_normal - (act.square() * -1.0 + (1.0 + 1e-6)).log()).sum_dim_intlist(
+            -1,
+            false,
+            Kind::Float,
+        )
+    }
+
     /// The evaluation action `tanh(mean)`.
     pub fn deterministic(&self, obs: &Tensor) -> Tensor {
         self.trunk(obs).0.tanh()
@@ -379,5 +394,11 @@ mod tests {
         assert!(max_abs(&(lp - &s.log_prob)) < 1e-3);
         let det = p.deterministic(&obs);
         assert!(max_abs(&(det - mean.tanh())) < 1e-7);
+        // The likelihood of given actions (the warm-up's) agrees with the sample's own, and
+        // stays finite at the bounds.
+        assert!(max_abs(&(p.log_prob_of(&obs, &s.action) - &s.log_prob)) < 1e-3);
+        let edge = Tensor::from_slice(&[1f32, -1.]).repeat([64, 1]);
+        let lp = p.log_prob_of(&obs, &edge);
+        assert!(lp.isfinite().all().int64_value(&[]) == 1, "{lp}");
     }
 }
