@@ -62,8 +62,10 @@ fn config(dir: &Path, algo: &str, steps: u64, edit: impl Fn(&mut serde_json::Val
     let mut v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     v["steps"] = steps.into();
     // RORL's behaviour-cloning warm-up (off in the presets) for the first quarter, so that
-    // every run goes through both of the actor's losses.
-    v["policy_eval_start"] = (steps / 4).into();
+    // every run with a critic goes through both of the actor's losses.
+    if algo != "bc" {
+        v["policy_eval_start"] = (steps / 4).into();
+    }
     v["num_qs"] = 3.into();
     v["width"] = 32.into();
     v["num_samples"] = 2.into();

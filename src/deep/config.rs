@@ -546,6 +546,14 @@ impl Config {
             }
             _ => {}
         }
+        if self.algo == Algo::Bc && self.policy_eval_start > 0 {
+            return bad(
+                "policy_eval_start",
+                "algo bc is behaviour cloning throughout: the warm-up is for an actor that \
+                 follows a critic (set 0)"
+                    .into(),
+            );
+        }
         if let Some(l) = &self.luc {
             if !(0.0..1.0).contains(&l.beta) {
                 return bad("luc.beta", format!("{}: must be in [0, 1)", l.beta));
@@ -708,6 +716,13 @@ mod tests {
                 ..read
             },
             c
+        );
+        let mut bc = Config::preset(Algo::Bc, "hopper", "medium", "cpu-small", 3).unwrap();
+        bc.policy_eval_start = 10;
+        let e = bc.validate("bc.json").unwrap_err().to_string();
+        assert!(
+            e.contains("bc.json") && e.contains("policy_eval_start"),
+            "{e}"
         );
         let mut r = Config::preset(Algo::SacN, "hopper", "medium", "cpu-small", 3).unwrap();
         r.q_smooth_reg = 1.0;
