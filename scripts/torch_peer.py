@@ -180,7 +180,8 @@ class Agent:
             alpha_loss = -(self.log_alpha * (logp.detach() + self.target_entropy)).mean()
         alpha = self.log_alpha.exp().detach()
         if self.t < c.get("policy_eval_start", 0):
-            # RORL's behaviour-cloning warm-up: the data's likelihood in place of the critic.
+            # RORL's behaviour-cloning warm-up: the data's likelihood in place of the critic,
+            # for exactly policy_eval_start updates, as luc (RORL's 1-based counter: one fewer).
             policy_loss = (alpha * logp - self.pi.log_prob_of(obs, act)).mean()
         else:
             policy_loss = (alpha * logp - self.q(obs, a).amin(0)).mean()

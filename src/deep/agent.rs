@@ -759,17 +759,21 @@ mod tests {
         let _g = lock();
         // During RORL's `policy_eval_start` the actor's loss has no critic in it: a different
         // critic leaves the actor as it is. After it, and without it, the critic steers the actor.
-        let mut warm = small(Algo::Rorl);
-        warm.policy_eval_start = 3;
-        let a = train_scaled_critic(warm.clone(), 3, 1.0);
-        let b = train_scaled_critic(warm.clone(), 3, 1.5);
-        assert!(same_actor(&a, &b));
-        let a = train_scaled_critic(warm.clone(), 5, 1.0);
-        let b = train_scaled_critic(warm, 5, 1.5);
-        assert!(!same_actor(&a, &b));
-        let a = train_scaled_critic(small(Algo::Rorl), 3, 1.0);
-        let b = train_scaled_critic(small(Algo::Rorl), 3, 1.5);
-        assert!(!same_actor(&a, &b));
+        // Exactly `policy_eval_start` updates clone: the third is the last, the fourth follows
+        // the critic. Both update orders (RORL's and PBRL's).
+        for algo in [Algo::Rorl, Algo::Pbrl] {
+            let mut warm = small(algo);
+            warm.policy_eval_start = 3;
+            let a = train_scaled_critic(warm.clone(), 3, 1.0);
+            let b = train_scaled_critic(warm.clone(), 3, 1.5);
+            assert!(same_actor(&a, &b), "{algo:?}");
+            let a = train_scaled_critic(warm.clone(), 4, 1.0);
+            let b = train_scaled_critic(warm, 4, 1.5);
+            assert!(!same_actor(&a, &b), "{algo:?}");
+            let a = train_scaled_critic(small(algo), 3, 1.0);
+            let b = train_scaled_critic(small(algo), 3, 1.5);
+            assert!(!same_actor(&a, &b), "{algo:?}");
+        }
         // The warm-up raises the likelihood of the batch's actions.
         let mut c = small(Algo::Rorl);
         c.policy_eval_start = 200;

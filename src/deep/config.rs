@@ -149,9 +149,11 @@ pub struct Config {
     /// RORL's `policy_eval_start`: for the first this many steps the actor's loss is behaviour
     /// cloning, mean[α log π(ã|s) − log π(a|s)] with a the dataset's action, in place of
     /// mean[α log π(ã|s) − min_j Q_j(s,ã)] (the smoothing term, the critic and α train as
-    /// always). The reference sets 0; configurations saved without the field read 0. (The
-    /// reference's `get_log_probs` skips `norm_input`'s normalisation; luc's likelihood runs
-    /// through the same normalised actor as every other pass.)
+    /// always). The reference sets 0; configurations saved without the field read 0. Two
+    /// differences from the reference: luc clones for exactly this many updates, where RORL's
+    /// counter is raised before its check and so clones for one fewer; and the reference's
+    /// `get_log_probs` skips `norm_input`'s normalisation, where luc's likelihood runs through
+    /// the same normalised actor as every other pass.
     #[serde(default)]
     pub policy_eval_start: u64,
     /// ε_P, β_P: policy smoothing (Jeffrey's divergence, max over samples).
