@@ -65,6 +65,12 @@ class Ensemble(torch.nn.Module):
         return h.squeeze(-1)
 
 
+def log_density(e, log_std, a):
+    """The tanh-Gaussian's log-density of a = tanh(z), e = (z - mean) / std, summed over actions."""
+    return (-0.5 * e * e - log_std - 0.5 * math.log(2 * math.pi)
+            - torch.log(1 - a * a + 1e-6)).sum(-1)
+
+
 class Policy(torch.nn.Module):
     """The tanh-Gaussian actor, rlkit's initialisation."""
 
@@ -96,17 +102,13 @@ class Policy(torch.nn.Module):
         mean, log_std = self.trunk(obs)
         eps = torch.randn_like(mean)
         a = torch.tanh(mean + log_std.exp() * eps)
-        logp = (-0.5 * eps * eps - log_std - 0.5 * math.log(2 * math.pi)
-                - torch.log(1 - a * a + 1e-6)).sum(-1)
-        return a, logp, mean, log_std
+        return a, log_density(eps, log_std, a), mean, log_std
 
     def log_prob_of(self, obs, a):
         """log π(a|s) of given actions, z = atanh(a) with 1 ± a clamped to at least 1e-6."""
         mean, log_std = self.trunk(obs)
         z = 0.5 * torch.log((1 + a).clamp(min=1e-6) / (1 - a).clamp(min=1e-6))
-        e = (z - mean) / log_std.exp()
-        return (-0.5 * e * e - log_std - 0.5 * math.log(2 * math.pi)
-                - torch.log(1 - a * a + 1e-6)).sum(-1)
+        return log_density((z - mean) / log_std.exp(), log_std, a)
 
     def act(self, obs):
         with torch.no_grad():

@@ -722,11 +722,17 @@ mod tests {
         (ag, ls)
     }
 
-    fn same_params(a: &Agent, b: &Agent) -> bool {
+    /// Whether the two agents' tensors whose names `keep` accepts are equal (names and values).
+    fn same_tensors(a: &Agent, b: &Agent, keep: impl Fn(&str) -> bool) -> bool {
         a.named_tensors()
             .iter()
             .zip(b.named_tensors())
+            .filter(|((n, _), _)| keep(n))
             .all(|((n1, x), (n2, y))| n1 == &n2 && x.equal(&y))
+    }
+
+    fn same_params(a: &Agent, b: &Agent) -> bool {
+        same_tensors(a, b, |_| true)
     }
 
     /// Trains `c` for `steps` with its critic's weights scaled by `scale` at the start.
@@ -747,11 +753,7 @@ mod tests {
     }
 
     fn same_actor(a: &Agent, b: &Agent) -> bool {
-        a.named_tensors()
-            .iter()
-            .zip(b.named_tensors())
-            .filter(|(n, _)| n.0.starts_with("pi.") || n.0.starts_with("opt.pi"))
-            .all(|((_, x), (_, y))| x.equal(&y))
+        same_tensors(a, b, |n| n.starts_with("pi.") || n.starts_with("opt.pi"))
     }
 
     #[test]

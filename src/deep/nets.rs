@@ -209,6 +209,18 @@ pub struct PolicySample {
     pub log_std: Tensor,
 }
 
+/// `log π(a|s) = Σ_d [log N(e_d) − log σ_d − log(1 − a_d² + 1e-6)]`, `e = (z − mean)/σ` the
+/// standardised pre-tanh value of `a = tanh(z)`: the tanh-Gaussian's density, shared by
+/// [`TanhGaussianPolicy::sample`] and [`TanhGaussianPolicy::log_prob_of`].
+fn log_density(e: &Tensor, log_std: &Tensor, action: &Tensor) -> Tensor {
+    let log_normal = -(e * e) * 0.5 - log_std - 0.5 * (2.0 * std::f64::consts::PI).ln();
+    (log_normal - (action.square() * -1.0 + (1.0 + 1e-6)).log()).sum_dim_intlist(
+        -1,
+        false,
+        Kind::Float,
+    )
+}
+
 impl TanhGaussianPolicy {
     pub fn new(
         p: &Path,
@@ -269,9 +281,7 @@ impl TanhGaussianPolicy {
         let eps = mean.randn_like();
         let z = &mean + &std * &eps;
         let action = z.tanh();
-        let log_normal = -(&eps * &eps) * 0.5 - &log_std - 0.5 * (2.0 * std::f64::consts::PI).ln();
-        let log_prob = (log_normal - (action.square() * -1.0 + (1.0 + 1e-6)).log())
-            .sum_dim_intlist(-1, false, Kind::Float);
+        let log_prob = log_density(&eps, &log_std, &action);
         PolicySample {
             action,
             log_prob,
@@ -286,13 +296,7 @@ impl TanhGaussianPolicy {
     pub fn log_prob_of(&self, obs: &Tensor, act: &Tensor) -> Tensor {
         let (mean, log_std) = self.trunk(obs);
         let z = ((act + 1.0).clamp_min(1e-6) / (act * -1.0 + 1.0).clamp_min(1e-6)).log() * 0.5;
-        let e = (z - &mean) / log_std.exp();
-        let log_normal = -(&e * &e) * 0.5 - &log_std - 0.5 * (2.0 * std::f64::consts::PI).ln();
-        (log_normal - (act.square() * -1.0 + (1.0 + 1e-6)).log()).sum_dim_intlist(
-            -1,
-            false,
-            Kind::Float,
-        )
+        log_density(&((z - &mean) / log_std.exp()), &log_std, act)
     }
 
     /// The evaluation action `tanh(mean)`.
