@@ -39,9 +39,10 @@ GYM = {"halfcheetah": "HalfCheetah-v4", "hopper": "Hopper-v4", "walker2d": "Walk
 class Ensemble(torch.nn.Module):
     """K critics `(s, a) -> width^hidden -> 1`, RORL's initialisation."""
 
-    def __init__(self, k, obs, act, width, hidden, mean, std):
+    def __init__(self, k, obs, act, width, hidden, mean, std, layer_norm=False):
         super().__init__()
         self.k = k
+        self.layer_norm = layer_norm
         self.register_buffer("mean", mean)
         self.register_buffer("std", std)
         ws, bs = [], []
@@ -61,6 +62,8 @@ class Ensemble(torch.nn.Module):
         for i, (w, b) in enumerate(zip(self.ws, self.bs)):
             h = torch.baddbmm(b, h, w)
             if i < len(self.ws) - 1:
+                if self.layer_norm:  # luc's critic_layer_norm: no scale or shift, eps 1e-5
+                    h = torch.nn.functional.layer_norm(h, (h.shape[-1],), eps=1e-5)
                 h = torch.relu(h)
         return h.squeeze(-1)
 
@@ -131,8 +134,9 @@ class Agent:
         if not cfg["norm_input"]:
             mean, std = torch.zeros(obs), torch.full((obs,), 1 - 1e-6)
         self.unit = std if cfg["norm_input"] else torch.ones(obs)
-        self.q = Ensemble(k, obs, act, w, h, mean, std)
-        self.qt = Ensemble(k, obs, act, w, h, mean, std)
+        ln = cfg.get("critic_layer_norm", False)
+        self.q = Ensemble(k, obs, act, w, h, mean, std, ln)
+        self.qt = Ensemble(k, obs, act, w, h, mean, std, ln)
         for p in self.qt.parameters():
             p.requires_grad_(False)
         self.pi = Policy(obs, act, w, h, mean, std)

@@ -217,7 +217,7 @@ impl Agent {
         let pbrl = cfg.pbrl.is_some();
         let bound = |inp: i64, out: i64| 1.0 / (if pbrl { out } else { inp } as f64).sqrt();
         let critic = |name: &str| {
-            EnsembleCritic::with_hidden_bound(
+            let mut c = EnsembleCritic::with_hidden_bound(
                 &(&root / name),
                 k,
                 d,
@@ -226,7 +226,9 @@ impl Agent {
                 cfg.hidden,
                 norm,
                 bound,
-            )
+            );
+            c.layer_norm = cfg.critic_layer_norm;
+            c
         };
         let q = critic("q");
         let q_target = critic("q_target");
@@ -790,6 +792,27 @@ mod tests {
         }
         let last = ll(&ag);
         assert!(last > first + 0.5, "{first} → {last}");
+    }
+
+    #[test]
+    fn critic_layer_norm_reaches_both_critics_and_changes_the_update() {
+        let _g = lock();
+        let mut c = small(Algo::Rorl);
+        c.critic_layer_norm = true;
+        let (ln, ls) = train(c, 6);
+        assert!(ln.q.layer_norm && ln.q_target.layer_norm);
+        assert!(
+            ls.iter()
+                .all(|l| l.q_loss.is_finite() && l.policy_loss.is_finite()),
+            "{ls:?}"
+        );
+        // The same seed and batches, the same tensors at the start: only the critics' forward
+        // pass differs, and with it every tensor the update touches.
+        let (plain, _) = train(small(Algo::Rorl), 6);
+        assert!(!plain.q.layer_norm);
+        assert_eq!(ln.named_tensors().len(), plain.named_tensors().len());
+        assert!(!same_tensors(&ln, &plain, |n| n.starts_with("q.")));
+        assert!(!same_actor(&ln, &plain));
     }
 
     #[test]

@@ -156,6 +156,12 @@ pub struct Config {
     /// the same normalised actor as every other pass.
     #[serde(default)]
     pub policy_eval_start: u64,
+    /// LayerNorm (no learned scale or shift, ε 1e-5) on every hidden pre-activation of both
+    /// critic ensembles, before the ReLU. Not in the reference (false there and in every
+    /// preset); configurations saved without the field read false. It adds no parameters, so
+    /// checkpoints keep their layout.
+    #[serde(default)]
+    pub critic_layer_norm: bool,
     /// ε_P, β_P: policy smoothing (Jeffrey's divergence, max over samples).
     pub policy_smooth_eps: f64,
     pub policy_smooth_reg: f64,
@@ -325,6 +331,7 @@ impl Config {
             norm_input: true,
             deterministic_backup: false,
             policy_eval_start: 0,
+            critic_layer_norm: false,
             num_samples: t.n,
             policy_smooth_eps: t.eps_p,
             policy_smooth_reg: t.beta_p,
@@ -556,6 +563,12 @@ impl Config {
                     .into(),
             );
         }
+        if self.algo == Algo::Bc && self.critic_layer_norm {
+            return bad(
+                "critic_layer_norm",
+                "algo bc trains no critic (set false)".into(),
+            );
+        }
         if let Some(l) = &self.luc {
             if !(0.0..1.0).contains(&l.beta) {
                 return bad("luc.beta", format!("{}: must be in [0, 1)", l.beta));
@@ -674,11 +687,13 @@ mod tests {
                 r
             );
         }
-        // RORL's behaviour-cloning warm-up is off in every preset, as in the reference.
+        // RORL's behaviour-cloning warm-up and the critics' LayerNorm are off in every
+        // preset, as in the reference.
         for algo in [Algo::SacN, Algo::Rorl, Algo::Luc, Algo::Pbrl, Algo::Bc] {
             for preset in ["benchmark", "cpu-small"] {
                 let c = Config::preset(algo, "hopper", "medium", preset, 0).unwrap();
                 assert_eq!(c.policy_eval_start, 0, "{algo:?} {preset}");
+                assert!(!c.critic_layer_norm, "{algo:?} {preset}");
             }
         }
         assert!(Config::preset(Algo::Rorl, "hopper", "expert", "attack", 0).is_err());
@@ -707,14 +722,18 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("needs a `pbrl` section"), "{e}");
-        // A configuration saved before `policy_eval_start` existed reads it as 0 (no warm-up).
+        // A configuration saved before `policy_eval_start` and `critic_layer_norm` existed
+        // reads them as 0 (no warm-up) and false.
         let mut old: serde_json::Value = serde_json::from_str(&text).unwrap();
         old.as_object_mut().unwrap().remove("policy_eval_start");
+        old.as_object_mut().unwrap().remove("critic_layer_norm");
         let read = Config::from_json(&old.to_string(), "old.json").unwrap();
         assert_eq!(read.policy_eval_start, 0);
+        assert!(!read.critic_layer_norm);
         assert_eq!(
             Config {
                 policy_eval_start: c.policy_eval_start,
+                critic_layer_norm: c.critic_layer_norm,
                 ..read
             },
             c
@@ -724,6 +743,13 @@ mod tests {
         let e = bc.validate("bc.json").unwrap_err().to_string();
         assert!(
             e.contains("bc.json") && e.contains("policy_eval_start"),
+            "{e}"
+        );
+        bc.policy_eval_start = 0;
+        bc.critic_layer_norm = true;
+        let e = bc.validate("bc.json").unwrap_err().to_string();
+        assert!(
+            e.contains("bc.json") && e.contains("critic_layer_norm"),
             "{e}"
         );
         let mut r = Config::preset(Algo::SacN, "hopper", "medium", "cpu-small", 3).unwrap();

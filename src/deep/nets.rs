@@ -1,7 +1,8 @@
 //! [feature `deep`] The networks of the agent, with the reference's shapes and initialisations
 //! (`../shared/reference/rorl-pbrl.md` §1.2):
 //!
-//! * [`EnsembleCritic`]: K Q-functions `(s, a) → 256 → 256 → 256 → 1` (ReLU, no LayerNorm),
+//! * [`EnsembleCritic`]: K Q-functions `(s, a) → 256 → 256 → 256 → 1` (ReLU, no LayerNorm
+//!   unless `Config::critic_layer_norm`, which is not the reference's),
 //!   evaluated as **one batched matmul per layer** over the K members (RORL's
 //!   `ParallelizedEnsembleFlattenMLP`): weights `W[k] ∈ ℝ^{in×out}`, biases `b[k] ∈ ℝ^{1×out}`.
 //!   Hidden weights `U(±1/sqrt(in))`, hidden biases 0.1, last layer weights and biases
@@ -87,6 +88,9 @@ pub struct EnsembleCritic {
     pub k: i64,
     pub norm: Normalizer,
     pub layers: Vec<EnsembleLinear>,
+    /// Normalise every hidden layer's pre-activation over its width, without a learned scale
+    /// or shift (`Config::critic_layer_norm`; not in the reference, off unless set).
+    pub layer_norm: bool,
 }
 
 impl EnsembleCritic {
@@ -141,7 +145,12 @@ impl EnsembleCritic {
             uniform(3e-3),
             uniform(3e-3),
         ));
-        EnsembleCritic { k, norm, layers }
+        EnsembleCritic {
+            k,
+            norm,
+            layers,
+            layer_norm: false,
+        }
     }
 
     /// The trained tensors, in a fixed order (the optimiser's state follows it).
@@ -161,6 +170,10 @@ impl EnsembleCritic {
         for (i, l) in self.layers.iter().enumerate() {
             h = l.forward(&h);
             if i < last {
+                if self.layer_norm {
+                    let w = h.size()[2];
+                    h = h.layer_norm([w], None::<&Tensor>, None::<&Tensor>, 1e-5, false);
+                }
                 h = h.relu();
             }
         }
@@ -355,6 +368,47 @@ mod tests {
         }
         // Members differ (independent initialisations).
         assert!(max_abs(&(all.get(0) - all.get(1))) > 1e-6);
+    }
+
+    #[test]
+    fn the_layer_norm_critic_normalises_each_hidden_pre_activation() {
+        let _g = torch_rng_lock();
+        tch::manual_seed(3);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let (k, obs_dim, act_dim, width) = (3, 4, 2, 16);
+        let mut q = EnsembleCritic::new(&vs.root(), k, obs_dim, act_dim, width, 2, None);
+        let obs = Tensor::randn([9, obs_dim], (Kind::Float, Device::Cpu));
+        let act = Tensor::rand([9, act_dim], (Kind::Float, Device::Cpu)) * 2.0 - 1.0;
+        let plain = q.forward(&obs, &act);
+        q.layer_norm = true;
+        let normed = q.forward(&obs, &act);
+        // No parameters are added: the layout of a checkpoint stays the same.
+        assert_eq!(vs.trainable_variables().len(), 2 * 3);
+        assert!(max_abs(&(&plain - &normed)) > 1e-4);
+        // Member j by hand: (h − mean(h)) / sqrt(var(h) + 1e-5) over the width, then ReLU.
+        let x = Tensor::cat(&[q.norm.apply(&obs), act.shallow_clone()], 1);
+        for j in 0..k {
+            let mut h = x.shallow_clone();
+            for (i, l) in q.layers.iter().enumerate() {
+                h = h.matmul(&l.w.get(j)) + l.b.get(j);
+                if i + 1 < q.layers.len() {
+                    let m = h.mean_dim(-1, true, Kind::Float);
+                    let v = (&h - &m).square().mean_dim(-1, true, Kind::Float);
+                    h = ((&h - m) / (v + 1e-5).sqrt()).relu();
+                }
+            }
+            let d = max_abs(&(h.squeeze_dim(-1) - normed.get(j)));
+            assert!(d < 1e-5, "member {j}: {d}");
+        }
+        // So Q is invariant to scaling a hidden layer's weights and bias by c > 0 (up to the
+        // ε in the variance), which the plain critic is not.
+        tch::no_grad(|| {
+            let _ = q.layers[1].w.g_mul_scalar_(8.0);
+            let _ = q.layers[1].b.g_mul_scalar_(8.0);
+        });
+        assert!(max_abs(&(q.forward(&obs, &act) - &normed)) < 1e-4);
+        q.layer_norm = false;
+        assert!(max_abs(&(q.forward(&obs, &act) - &plain)) > 1e-3);
     }
 
     #[test]
