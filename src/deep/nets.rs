@@ -328,6 +328,25 @@ mod tests {
         t.abs().max().double_value(&[])
     }
 
+    /// Member `j` of `q` on the already normalised input `x`, written out layer by layer: x W_j
+    /// + b_j, then (with `layer_norm`) (h − mean(h)) / sqrt(var(h) + 1e-5) over the width, then
+    /// ReLU; the last layer linear.
+    fn member_by_hand(q: &EnsembleCritic, x: &Tensor, j: i64) -> Tensor {
+        let mut h = x.shallow_clone();
+        for (i, l) in q.layers.iter().enumerate() {
+            h = h.matmul(&l.w.get(j)) + l.b.get(j);
+            if i + 1 < q.layers.len() {
+                if q.layer_norm {
+                    let m = h.mean_dim(-1, true, Kind::Float);
+                    let v = (&h - &m).square().mean_dim(-1, true, Kind::Float);
+                    h = (&h - m) / (v + 1e-5).sqrt();
+                }
+                h = h.relu();
+            }
+        }
+        h.squeeze_dim(-1)
+    }
+
     #[test]
     fn the_batched_ensemble_equals_k_separate_networks() {
         let _g = torch_rng_lock();
@@ -351,19 +370,12 @@ mod tests {
         assert_eq!(all.size(), vec![k, 7]);
         // The normalisation statistics are stored but not trained.
         assert_eq!(vs.trainable_variables().len(), 2 * 4);
-        // Member j by hand: normalise, then x W_j + b_j layer by layer.
+        // Member j by hand: normalise, then layer by layer.
         let m = Tensor::from_slice(&mean.map(|x| x as f32));
         let s = Tensor::from_slice(&std.map(|x| x as f32));
         let x = Tensor::cat(&[(&obs - &m) / (&s + 1e-6), act.shallow_clone()], 1);
         for j in 0..k {
-            let mut h = x.shallow_clone();
-            for (i, l) in q.layers.iter().enumerate() {
-                h = h.matmul(&l.w.get(j)) + l.b.get(j);
-                if i + 1 < q.layers.len() {
-                    h = h.relu();
-                }
-            }
-            let d = max_abs(&(h.squeeze_dim(-1) - all.get(j)));
+            let d = max_abs(&(member_by_hand(&q, &x, j) - all.get(j)));
             assert!(d < 1e-5, "member {j}: {d}");
         }
         // Members differ (independent initialisations).
@@ -385,19 +397,10 @@ mod tests {
         // No parameters are added: the layout of a checkpoint stays the same.
         assert_eq!(vs.trainable_variables().len(), 2 * 3);
         assert!(max_abs(&(&plain - &normed)) > 1e-4);
-        // Member j by hand: (h − mean(h)) / sqrt(var(h) + 1e-5) over the width, then ReLU.
+        // Member j by hand, each hidden pre-activation normalised over the width.
         let x = Tensor::cat(&[q.norm.apply(&obs), act.shallow_clone()], 1);
         for j in 0..k {
-            let mut h = x.shallow_clone();
-            for (i, l) in q.layers.iter().enumerate() {
-                h = h.matmul(&l.w.get(j)) + l.b.get(j);
-                if i + 1 < q.layers.len() {
-                    let m = h.mean_dim(-1, true, Kind::Float);
-                    let v = (&h - &m).square().mean_dim(-1, true, Kind::Float);
-                    h = ((&h - m) / (v + 1e-5).sqrt()).relu();
-                }
-            }
-            let d = max_abs(&(h.squeeze_dim(-1) - normed.get(j)));
+            let d = max_abs(&(member_by_hand(&q, &x, j) - normed.get(j)));
             assert!(d < 1e-5, "member {j}: {d}");
         }
         // So Q is invariant to scaling a hidden layer's weights and bias by c > 0 (up to the
