@@ -328,9 +328,9 @@ mod tests {
         t.abs().max().double_value(&[])
     }
 
-    /// Member `j` of `q` on the already normalised input `x`, written out layer by layer: x W_j
-    /// + b_j, then (with `layer_norm`) (h − mean(h)) / sqrt(var(h) + 1e-5) over the width, then
-    /// ReLU; the last layer linear.
+    /// Member `j` of `q` on the already normalised input `x`, written out layer by layer:
+    /// `h W_j + b_j`, then (with `layer_norm`) `(h − mean(h)) / sqrt(var(h) + 1e-5)` over the
+    /// width, then ReLU; the last layer linear.
     fn member_by_hand(q: &EnsembleCritic, x: &Tensor, j: i64) -> Tensor {
         let mut h = x.shallow_clone();
         for (i, l) in q.layers.iter().enumerate() {
