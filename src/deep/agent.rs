@@ -807,7 +807,7 @@ mod tests {
             "{ls:?}"
         );
         // The same seed and batches, the same tensors at the start: only the critics' forward
-        // pass differs, and with it every tensor the update touches.
+        // pass differs, and after six updates the critics and the actor differ with it.
         let (plain, _) = train(small(Algo::Rorl), 6);
         assert!(!plain.q.layer_norm);
         assert_eq!(ln.named_tensors().len(), plain.named_tensors().len());
