@@ -146,8 +146,20 @@ proptest! {
                 i += 1;
                 prop_assert_eq!((r.s0, r.a0), (s0, a0));
                 let b = brute_risk(inst, s0, a0, h);
-                prop_assert_eq!(r.risk.clone(), b.as_ref().map(|x| x.0.clone()), "risk of ({}, {})", s0, a0);
-                prop_assert_eq!(r.argmax_t, b.map(|x| x.1));
+                prop_assert_eq!(r.risk_lower.clone(), b.as_ref().map(|x| x.0.clone()), "risk of ({}, {})", s0, a0);
+                prop_assert_eq!(r.argmax_t, b.as_ref().map(|x| x.1));
+                // The enclosure of sup_T: every E[ζ_T/ζ₀] for T up to H + 5, by brute force, is at
+                // most the upper bound, and equals the lower bound's maximum when it is exact.
+                if let (Some(lo), Some(up)) = (&r.risk_lower, &r.risk_upper) {
+                    prop_assert!(lo <= up);
+                    let long = brute_risk(inst, s0, a0, h + 5).unwrap().0;
+                    prop_assert!(&long <= up, "risk over T ≤ {} is {:?} > upper {:?}", h + 5, long, up);
+                    if r.exact {
+                        prop_assert_eq!(&long, lo);
+                    }
+                } else {
+                    prop_assert!(r.risk_upper.is_none() && !r.exact);
+                }
             }
         }
         prop_assert_eq!(v.prefixes_checked, prefixes);
@@ -184,7 +196,7 @@ proptest! {
 }
 
 /// Regression (a bug found by this suite, fixed in lemma2.rs): with γ = 0 the reported risk `max_{T ≤ H} E[ζ_T/ζ₀]` (documented on
-/// `PairRisk::risk`, Def. 5 — which does not involve γ) ignores every `T ≥ 1`: the terms are
+/// `PairRisk::risk_lower`, Def. 5 — which does not involve γ) ignores every `T ≥ 1`: the terms are
 /// skipped as "undefined" for the identity's right side `(…)/(ζ₀γ^T)`, and the same `continue`
 /// also drops them from the risk. Here `s0 → s1` with `ζ(s0,·) = 1/4`, `ζ(s1,·) = 1`: the true
 /// bounded risk is `E[ζ_1]/ζ_0 = 4` at `T = 1`; the checker reports `1` at `T = 0`.
@@ -201,10 +213,10 @@ fn lemma2_risk_with_gamma_zero_counts_every_horizon() {
     let (risk, t) = brute_risk(&inst, 0, 0, 2).unwrap();
     assert_eq!((risk.clone(), t), (g::int(4), 1));
     assert_eq!(
-        v.risks[0].risk,
+        v.risks[0].risk_lower,
         Some(risk),
         "reported risk {:?} at T = {:?}",
-        v.risks[0].risk,
+        v.risks[0].risk_lower,
         v.risks[0].argmax_t
     );
     assert_eq!(v.risks[0].argmax_t, Some(t));

@@ -2,7 +2,7 @@
 
 use clap::{Parser, Subcommand, ValueEnum};
 use luc::certificate::{OutputFormat, Report, certify, render};
-use luc::mdp::fixture::{self, AnyInstance, parse_cli_number};
+use luc::mdp::fixture::{self, AnyInstance, parse_cli_threshold};
 use luc::mdp::{DatasetStates, Instance};
 use luc::num::Scalar;
 use luc::theory::Settings;
@@ -846,10 +846,10 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
             if let Some(t) = &threshold {
                 match &mut inst {
                     AnyInstance::Exact(i) => {
-                        i.threshold = Some(parse_cli_number(t, "--threshold")?)
+                        i.threshold = Some(parse_cli_threshold(t, "--threshold")?)
                     }
                     AnyInstance::Float(i) => {
-                        i.threshold = Some(parse_cli_number(t, "--threshold")?)
+                        i.threshold = Some(parse_cli_threshold(t, "--threshold")?)
                     }
                 }
             }
@@ -938,17 +938,10 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
                 return Ok(0);
             }
             let inst = load(Some(&fixture))?;
-            let (est, induced) = match &inst {
-                AnyInstance::Exact(i) => luc::solve::luc::induced_instance(i, &cfg)?,
-                AnyInstance::Float(i) => luc::solve::luc::induced_instance(i, &cfg)?,
+            let induced = match &inst {
+                AnyInstance::Exact(i) => solve_induced(i, &cfg)?,
+                AnyInstance::Float(i) => solve_induced(i, &cfg)?,
             };
-            eprintln!(
-                "{}: {:?} after {} sweeps (residual {:.1e})",
-                inst.name(),
-                est.convergence.status,
-                est.convergence.iterations,
-                est.convergence.residual
-            );
             let (text, code) = if certify {
                 let fmt = match format {
                     Format::Md => OutputFormat::Markdown,
@@ -1218,13 +1211,83 @@ fn env_command(_: EnvCommand) -> anyhow::Result<u8> {
 }
 
 /// A JSON configuration file (missing fields take their defaults), or the defaults.
-fn read_config<T: serde::de::DeserializeOwned + Default>(path: Option<&Path>) -> anyhow::Result<T> {
+/// `luc solve`'s estimation: the induced fixture, or an error naming the status and residual
+/// when the estimation did not converge. For a greedy policy on a small MDP the error also says
+/// whether any deterministic policy is a fixed point of the greedy step at all.
+fn solve_induced<S: luc::num::Scalar>(
+    inst: &luc::mdp::Instance<S>,
+    cfg: &luc::solve::luc::EstimationConfig,
+) -> anyhow::Result<AnyInstance> {
+    use luc::solve::luc::{estimate_instance, greedy_fixed_points, induce, not_converged};
+    let est = estimate_instance(inst, cfg)?;
+    eprintln!(
+        "{}: {:?} after {} sweeps (residual {:.1e})",
+        inst.name, est.convergence.status, est.convergence.iterations, est.convergence.residual
+    );
+    if est.convergence.status == luc::solve::Status::Converged {
+        return Ok(induce(inst, cfg, &est)?);
+    }
+    let mut msg = not_converged(&inst.name, &est, cfg).to_string();
+    if cfg.policy == luc::solve::PolicyForm::Greedy {
+        let fp = greedy_fixed_points(inst, cfg, 1 << 16)?;
+        if fp.enumerated {
+            let names = |pi: &Vec<usize>| {
+                pi.iter()
+                    .enumerate()
+                    .map(|(s, &a)| format!("{} ↦ {}", inst.mdp.state_names[s], inst.mdp.action_names[a]))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
+            msg += &match fp.fixed_points.as_slice() {
+                [] => format!(
+                    "; no deterministic policy is a fixed point of the greedy step (all {} checked: \
+                     the penalised evaluation of each, from f₀ = 0, is maximised elsewhere), so the greedy \
+                     iteration has no deterministic policy to converge to",
+                    fp.policies_checked
+                ),
+                fps => format!(
+                    "; {} of the {} deterministic policies are fixed points of the greedy step (first: {})",
+                    fps.len(),
+                    fp.policies_checked,
+                    names(&fps[0])
+                ),
+            };
+        }
+    }
+    anyhow::bail!(msg)
+}
+
+/// Reads a JSON configuration onto the defaults: every field the file leaves out keeps its value
+/// in `T::default()`, at every depth (an object merged field by field, anything else replaced),
+/// so that a one-field file changes that one field only. Unknown fields are errors naming their
+/// path.
+fn read_config<T: serde::de::DeserializeOwned + serde::Serialize + Default>(
+    path: Option<&Path>,
+) -> anyhow::Result<T> {
     let Some(p) = path else {
         return Ok(T::default());
     };
     let text = std::fs::read_to_string(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
-    let de = &mut serde_json::Deserializer::from_str(&text);
-    serde_path_to_error::deserialize(de)
+    let user: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| anyhow::anyhow!("{}: not JSON: {e}", p.display()))?;
+    fn merge(base: &mut serde_json::Value, over: serde_json::Value) {
+        match (base, over) {
+            (serde_json::Value::Object(b), serde_json::Value::Object(o)) => {
+                for (k, v) in o {
+                    match b.get_mut(&k) {
+                        Some(slot) => merge(slot, v),
+                        None => {
+                            b.insert(k, v);
+                        }
+                    }
+                }
+            }
+            (slot, v) => *slot = v,
+        }
+    }
+    let mut merged = serde_json::to_value(T::default())?;
+    merge(&mut merged, user);
+    serde_path_to_error::deserialize(merged)
         .map_err(|e| anyhow::anyhow!("{}: {}: {}", p.display(), e.path(), e.inner()))
 }
 
@@ -2016,7 +2079,7 @@ fn load(arg: Option<&str>) -> anyhow::Result<AnyInstance> {
 
 fn check<S: Scalar>(mut inst: Instance<S>, o: &Opts) -> anyhow::Result<u8> {
     if let Some(t) = &o.threshold {
-        let c: S = parse_cli_number(t, "--threshold")?;
+        let c: S = parse_cli_threshold(t, "--threshold")?;
         inst.threshold = Some(c);
     }
     if let Some(d) = o.dataset_states {

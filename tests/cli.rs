@@ -7,9 +7,10 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-const CLAIMS: [&str; 10] = [
+const CLAIMS: [&str; 11] = [
     "def1.region",
     "def2.reliable",
+    "def2.strong",
     "def3.cond1",
     "def3.cond2",
     "def3.lyapunov",
@@ -172,13 +173,19 @@ fn threshold_changes_the_verdict() {
     assert_eq!(v["model"]["threshold"], "1/2");
     assert_eq!(v["claims"]["def3.cond1"]["holds"], true);
 
-    // c = 1/8 < ζ(start,π) = 1/4: Def. 3 (1) fails (D ∩ G is empty, so Def. 2 holds vacuously).
+    // c = 1/8 < ζ(start,π) = 1/4: Def. 3 (1) fails; D ∩ G is empty, so Def. 2 holds vacuously,
+    // which the certificate flags (status `vacuous`, `holds` null, `summary.vacuous`) instead of
+    // calling the policy reliable.
     let o = luc(&["check", "--threshold", "1/8", "--format", "json"]);
     expect_code(&o, 1, "--threshold 1/8");
     let v = json_of(&o);
     assert_eq!(v["model"]["threshold"], "1/8");
     assert_eq!(v["claims"]["def3.cond1"]["holds"], false);
-    assert_eq!(v["claims"]["def2.reliable"]["holds"], true);
+    assert_eq!(v["claims"]["def2.reliable"]["holds"], serde_json::Value::Null);
+    assert_eq!(v["claims"]["def2.reliable"]["status"], "vacuous");
+    assert_eq!(v["claims"]["def2.strong"]["holds"], false);
+    assert_eq!(v["summary"]["vacuous"], true);
+    assert_eq!(v["summary"]["reliable"], serde_json::Value::Null);
     assert_eq!(v["summary"]["lyapunov"], false);
     assert_eq!(
         v["claims"]["def2.reliable"]["evidence"]["starts"],
@@ -904,4 +911,156 @@ fn dataset_collect_random_then_info() {
         "--features sim,deep"
     };
     assert!(stderr(&o).contains(want), "{}", stderr(&o));
+}
+
+/// A greedy LUC estimation that does not converge is an error (exit 2) naming its status and
+/// residual, never a certificate; on this small MDP the error also says that no deterministic
+/// policy is a fixed point of the greedy step.
+#[test]
+fn solve_without_convergence_exits_2_with_the_status() {
+    let o = luc(&[
+        "solve",
+        "figure1-offline",
+        "--method",
+        "luc",
+        "--beta-hat",
+        "0.7",
+        "--beta",
+        "1",
+        "--policy",
+        "greedy",
+        "--certify",
+    ]);
+    expect_code(&o, 2, "luc solve at β̂ = 0.7 (the greedy iteration cycles)");
+    let err = stderr(&o);
+    assert!(stdout(&o).is_empty(), "no certificate: {}", stdout(&o));
+    for needle in [
+        "did not converge",
+        "MaxIterations",
+        "residual",
+        "no deterministic policy is a fixed point of the greedy step",
+    ] {
+        assert!(err.contains(needle), "{needle}: {err}");
+    }
+}
+
+/// In the β sweep a point whose run did not converge has no verdict and `effect: null`, counts
+/// in no window, and is counted apart; a converged point's `effect` is the pair of verdicts.
+#[test]
+fn beta_sweep_sets_non_converged_points_apart() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = luc(&[
+        "experiment",
+        "beta-sweep",
+        "--beta-hat",
+        "0.5:1.2:28",
+        "--beta",
+        "1",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    expect_code(&o, 0, "beta-sweep");
+    let json: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("sweep.json")).unwrap())
+            .unwrap();
+    let points = json["points"].as_array().unwrap();
+    let mut apart = 0;
+    for p in points {
+        let converged = p["luc"]["converged"] == true && p["baseline"]["converged"] == true;
+        if converged {
+            let effect = p["luc"]["reliable"] == true && p["baseline"]["reliable"] == false;
+            assert_eq!(p["effect"], effect, "{p}");
+        } else {
+            apart += 1;
+            assert_eq!(p["effect"], Value::Null, "{p}");
+            let run = if p["luc"]["converged"] == true { &p["baseline"] } else { &p["luc"] };
+            assert_eq!(run["reliable"], Value::Null);
+            assert_ne!(run["status"], "converged");
+        }
+    }
+    assert!(apart > 0, "this grid has non-converged LUC runs");
+    assert_eq!(json["not_converged"], apart);
+    let md = stdout(&o);
+    assert!(md.contains(&format!("did not converge (no policy, no verdict; in no window): {apart}")), "{md}");
+    // The windows are runs of `effect: true` only.
+    assert!(md.contains("| 1 | [0.8000, 0.9000], [1.0250, 1.1000] |"), "{md}");
+}
+
+/// Every `--print-config` read back with `--config` prints the same configuration, and a
+/// one-field file changes that one field only (the rest come from the command's own defaults,
+/// e.g. the sweep's greedy policies).
+#[test]
+fn config_files_fill_missing_fields_from_the_command_defaults() {
+    let dir = tempfile::tempdir().unwrap();
+    let commands: [&[&str]; 4] = [
+        &["solve", "figure1-offline"],
+        &["experiment", "prop2"],
+        &["experiment", "beta-sweep"],
+        &["experiment", "thm2"],
+    ];
+    for cmd in commands {
+        let mut args = cmd.to_vec();
+        args.push("--print-config");
+        let o = luc(&args);
+        expect_code(&o, 0, &format!("{cmd:?} --print-config"));
+        let printed = stdout(&o);
+        let file = dir.path().join("full.json");
+        std::fs::write(&file, &printed).unwrap();
+        let mut back = cmd.to_vec();
+        back.extend(["--config", file.to_str().unwrap(), "--print-config"]);
+        let o = luc(&back);
+        expect_code(&o, 0, &format!("{cmd:?} --config --print-config"));
+        assert_eq!(stdout(&o), printed, "{cmd:?}: the round trip changed the configuration");
+    }
+    // One field: the sweep's estimation keeps its greedy policy.
+    let one = dir.path().join("one.json");
+    std::fs::write(&one, r#"{"estimation": {"ood_floor": -3.5}}"#).unwrap();
+    let default: Value = json_of(&luc(&["experiment", "beta-sweep", "--print-config"]));
+    let o = luc(&[
+        "experiment",
+        "beta-sweep",
+        "--config",
+        one.to_str().unwrap(),
+        "--print-config",
+    ]);
+    expect_code(&o, 0, "one-field config");
+    let mut expect = default.clone();
+    expect["estimation"]["ood_floor"] = serde_json::json!(-3.5);
+    assert_eq!(json_of(&o), expect);
+    assert_eq!(expect["estimation"]["policy"]["kind"], "greedy");
+    // An unknown field is still an error naming its path.
+    std::fs::write(&one, r#"{"estimation": {"ood_flor": 1}}"#).unwrap();
+    let o = luc(&["experiment", "beta-sweep", "--config", one.to_str().unwrap()]);
+    expect_code(&o, 2, "unknown field");
+    assert!(stderr(&o).contains("estimation"), "{}", stderr(&o));
+}
+
+/// An empty dataset leaves Def. 2 and Def. 3 with nothing to check: both `vacuous`, the summary
+/// says so, the Markdown opens with it, and the exit is 1 (nothing certified). A negative
+/// `--threshold` is bad input.
+#[test]
+fn empty_dataset_is_vacuous_and_a_negative_threshold_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("empty.json");
+    std::fs::write(
+        &f,
+        r#"{"format":"luc-mdp/1","gamma":"1/2","states":["a","b"],"actions":["x"],
+            "next":[["b"],["b"]],"dataset":[],"zeta":[["0"],["1"]],
+            "policy":[["1"],["1"]],"threshold":"1/2"}"#,
+    )
+    .unwrap();
+    let o = luc(&["check", f.to_str().unwrap(), "--format", "json"]);
+    expect_code(&o, 1, "empty dataset");
+    let v = json_of(&o);
+    assert_eq!(v["summary"]["vacuous"], true);
+    for id in ["def2.reliable", "def2.strong", "def3.cond1", "def3.cond2", "def3.lyapunov", "prop3.bound"] {
+        assert_eq!(v["claims"][id]["status"], "vacuous", "{id}");
+        assert_eq!(v["claims"][id]["holds"], Value::Null, "{id}");
+    }
+    let o = luc(&["check", f.to_str().unwrap()]);
+    expect_code(&o, 1, "empty dataset, Markdown");
+    assert!(stdout(&o).lines().nth(2).unwrap_or("").contains("Vacuous"), "{}", stdout(&o));
+    let o = luc(&["check", "--threshold=-1/2"]);
+    expect_code(&o, 2, "negative --threshold");
+    assert!(stderr(&o).contains("--threshold: c = -1/2 is negative"), "{}", stderr(&o));
 }

@@ -192,6 +192,16 @@ const CASES: &[(&str, &str, Msg)] = &[
         "dataset[1][3]",
         Exact("successor `a` has probability 0 under P(·|b, x)"),
     ),
+    (
+        "dataset-reward-contradicts-table",
+        "dataset[1][2]",
+        Exact("reward 1 contradicts the fixture's reward r(b, y) = 1/2"),
+    ),
+    (
+        "threshold-negative",
+        "threshold",
+        Exact("c = -1/4 is negative (ζ ≥ 0, so G would be empty for every policy)"),
+    ),
     // Alternatives: exactly one of each pair.
     (
         "both-next-and-transitions",

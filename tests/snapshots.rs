@@ -67,7 +67,7 @@ fn teaching_verdicts() {
             Some(false),
             &["prop1.existence"],
         ),
-        ("vacuous-region", Some(true), Some(false), &[]),
+        ("vacuous-region", None, Some(false), &[]),
         (
             "prop3-escape",
             Some(false),

@@ -38,7 +38,8 @@ fn verdict(holds: Option<bool>, status: &str) -> &'static str {
         (Some(true), _) => "✅ holds",
         (Some(false), _) => "❌ fails",
         (None, "not_applicable") => "— not applicable",
-        (None, "not_checked") => "— not checked (budget)",
+        (None, "vacuous") => "⚪ vacuous (nothing to check)",
+        (None, "bounded") => "⏳ bounded (no counterexample where covered; not decided)",
         _ => "❔ undecided",
     }
 }
@@ -85,6 +86,12 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
     let c = inst.threshold.clone().unwrap_or_else(S::zero);
     let mut o = String::new();
     let _ = writeln!(o, "# Certificate: {}\n", cert.fixture);
+    if cert.summary.vacuous {
+        let _ = writeln!(
+            o,
+            "> **Vacuous: D ∩ G is empty, so Def. 2 quantifies over nothing and nothing about the policy is certified.**\n"
+        );
+    }
     if !cert.description.is_empty() {
         let _ = writeln!(o, "{}\n", cert.description);
     }
@@ -116,15 +123,17 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
     let _ = writeln!(
         o,
         "**Policy: {}, {}.**",
-        match cert.summary.reliable {
-            Some(true) => "reliable",
-            Some(false) => "NOT reliable",
-            None => "reliability undecided",
+        match (cert.summary.reliable, cert.claims["def2.reliable"].status) {
+            (Some(true), _) => "reliable",
+            (Some(false), _) => "NOT reliable",
+            (None, "vacuous") => "reliable only vacuously (D ∩ G = ∅)",
+            (None, _) => "reliability undecided",
         },
-        match cert.summary.lyapunov {
-            Some(true) => "Lyapunov",
-            Some(false) => "NOT Lyapunov",
-            None => "Lyapunov property undecided",
+        match (cert.summary.lyapunov, cert.claims["def3.lyapunov"].status) {
+            (Some(true), _) => "Lyapunov",
+            (Some(false), _) => "NOT Lyapunov",
+            (None, "vacuous") => "Lyapunov only vacuously (D = ∅)",
+            (None, _) => "Lyapunov property undecided",
         }
     );
     if !cert.summary.counterexamples.is_empty() {
@@ -298,7 +307,7 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
     );
     let _ = writeln!(
         o,
-        "{} starting pairs, {} prefixes up to length {} (requested {}){}; {} path identities and {} expectation identities checked, {} undefined terms (ζ₀ = 0 or γ^T = 0) skipped.",
+        "For every T by induction (the telescoped sum plus ζ₀ is γ^Tζ_T on every path). Cross-check of the arithmetic: {} starting pairs, {} prefixes up to length {} (requested {}){}; {} path identities and {} expectation identities checked, {} undefined terms (ζ₀ = 0 or γ^T = 0) skipped.",
         l2.pairs_checked,
         l2.prefixes_checked,
         l2.horizon_checked,
@@ -315,7 +324,7 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
     let worst = l2
         .risks
         .iter()
-        .filter_map(|r| r.risk.as_ref().map(|v| (v, r)))
+        .filter_map(|r| r.risk_upper.as_ref().map(|v| (v, r)))
         .fold(
             None::<(&S, &crate::theory::lemma2::PairRisk<S>)>,
             |acc, (v, r)| match acc {
@@ -323,15 +332,25 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
                 _ => Some((v, r)),
             },
         );
-    if let Some((v, pr)) = worst {
+    if let Some((up, pr)) = worst {
+        let lo = pr.risk_lower.as_ref().map(|v| v.show()).unwrap_or_default();
         let _ = writeln!(
             o,
-            "\nLargest bounded risk max_(T ≤ {}) E[ζ_T/ζ₀]: {} from (`{}`, `{}`) at T = {}.",
-            l2.horizon_checked,
-            v.show(),
+            "\nLargest risk sup_T E[ζ_T/ζ₀] (from (`{}`, `{}`)): {}.",
             sn[pr.s0],
             an[pr.a0],
-            pr.argmax_t.unwrap_or(0)
+            if pr.exact {
+                format!(
+                    "{lo}, attained at T = {} (exact: no later T can exceed it)",
+                    pr.argmax_t.unwrap_or(0)
+                )
+            } else {
+                format!(
+                    "in [{lo}, {}] (the maximum over T ≤ {}, and the largest ζ reachable after that)",
+                    up.show(),
+                    l2.horizon_checked
+                )
+            }
         );
     }
     for f in l2.failures.iter().take(5) {
@@ -350,18 +369,31 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
     let p3 = &r.prop3;
     let _ = writeln!(o, "\n### Prop. 3 — one-step bound\n");
     if !p3.checked {
-        let _ = writeln!(o, "Not checked (empty D or past the work budget).");
+        let _ = writeln!(o, "Not checked: D is empty.");
     } else {
         let _ = writeln!(
             o,
-            "Hypothesis E_d ζ(s₀,π) ≤ c: {} (mean {}). Bound for every s ∈ D, T ≤ {}: {}. Step (a) identity: {}. Bound where the reach stays in D: {}. max_D δ = {}{}.",
+            "Hypothesis E_d ζ(s₀,π) ≤ c: {} (mean {}). Bound for every s ∈ D and every T ≥ 1: {} ({}). Step (a) identity: {}. Bound where the reach stays in D: {}. max_D δ = {}{}.",
             tri(p3.hypothesis),
             p3.mean_zeta_on_d
                 .as_ref()
                 .map(|v| v.show())
                 .unwrap_or_default(),
-            p3.horizon,
             tri(p3.bound),
+            if let Some(f) = p3.failures.first() {
+                format!("decided: it first fails at T = {} from `{}`", f.length, sn[f.state])
+            } else if p3.complete {
+                format!(
+                    "decided: T checked one by one up to {}, every later T settled by the limit of the bound",
+                    p3.longest_checked
+                )
+            } else {
+                format!(
+                    "covered T ≤ {}: {}",
+                    p3.covered_length.unwrap_or(0),
+                    p3.undecided_reason.clone().unwrap_or_default()
+                )
+            },
             tri(p3.identity),
             tri(p3.closed_variant),
             p3.max_delta_on_d
@@ -375,7 +407,7 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
         if !p3.failures.is_empty() {
             let _ = writeln!(
                 o,
-                "\n| s₀ | T | E Σ (lhs) | bound (rhs) | reach in D | escape state |\n|---|---|---|---|---|---|"
+                "\n| s₀ | first failing T | E Σ (lhs) | bound (rhs) | reach in D | escape state |\n|---|---|---|---|---|---|"
             );
             for f in p3.failures.iter().take(LIST_MAX) {
                 let _ = writeln!(

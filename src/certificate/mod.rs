@@ -4,6 +4,7 @@
 //! |---|---|
 //! | `def1.region` | Def. 1, the region `G_f(π)` (always "holds": it is a computation) |
 //! | `def2.reliable` | Def. 2, π is reliable |
+//! | `def2.strong` | the stronger property `D ⊆ G` and every state reachable from D stays in G |
 //! | `def3.cond1`, `def3.cond2`, `def3.lyapunov` | Def. 3, its conditions and their conjunction |
 //! | `thm1.literal` | Thm. 1 as printed; `holds: false` exactly on a counterexample |
 //! | `thm1.reachable` | the proved variant (closed-loop Lyapunov decrease) |
@@ -40,9 +41,14 @@ pub struct Claim {
     pub statement: String,
     /// How it was read where the paper is ambiguous.
     pub reading: String,
-    /// `true` / `false`, or `null` when not applicable, undecided or not checked.
+    /// `true` (decided: it holds) / `false` (decided: it fails), or `null` for every other
+    /// status.
     pub holds: Option<bool>,
-    /// `verified`, `falsified`, `undecided`, `not_applicable` or `not_checked`.
+    /// `verified` (decided true, completely), `falsified` (decided false), `bounded` (no
+    /// counterexample in the part covered, which the evidence states; not decided), `vacuous`
+    /// (nothing to check: an empty domain or a false hypothesis), `undecided` (within the f64
+    /// tolerance, or a case the checker cannot settle; the evidence says why) or
+    /// `not_applicable`.
     pub status: &'static str,
     /// This instance refutes the statement.
     pub counterexample: bool,
@@ -69,6 +75,14 @@ impl Claim {
         self.holds = None;
         self
     }
+    /// An implication "hypothesis ⇒ conclusion" on this instance: `vacuous` when the hypothesis
+    /// is false (the instance does not exercise the statement), else as `holds`.
+    fn implication(mut self, hypothesis: Tri) -> Claim {
+        if hypothesis.is_false() {
+            self = self.status("vacuous");
+        }
+        self
+    }
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -90,11 +104,15 @@ pub struct ModelInfo {
 
 #[derive(Clone, Debug, Serialize)]
 pub struct Summary {
+    /// Def. 2 as decided (`null` when undecided or vacuous).
     pub reliable: Option<bool>,
+    /// Def. 3 as decided (`null` when undecided or vacuous).
     pub lyapunov: Option<bool>,
+    /// `D ∩ G = ∅`: Def. 2 holds of nothing, so nothing about the policy was certified.
+    pub vacuous: bool,
     /// Ids of the claims this instance refutes.
     pub counterexamples: Vec<String>,
-    /// `0` verified, `1` a claim about the policy fails or is undecided.
+    /// `0` reliable and Lyapunov, both decided and not vacuous; `1` otherwise.
     pub exit_code: i32,
 }
 
@@ -152,6 +170,29 @@ pub fn replay_exit<S: Scalar>(
         })
 }
 
+/// The stronger property `D ⊆ G` with every state reachable from D in G: decided by one
+/// search from all of D; the exit is a shortest path from D to a state not surely in G.
+fn def2_strong<S: Scalar>(
+    inst: &Instance<S>,
+    g: &Region<S>,
+    d: &[usize],
+) -> (Tri, Option<Trajectory<S>>) {
+    let (order, parent, _) = crate::theory::bfs(&inst.mdp, &inst.policy, d);
+    let mut verdict = Tri::True;
+    let mut exit = None;
+    for &s in &order {
+        let m = g.member[s];
+        if m == Tri::False {
+            return (Tri::False, Some(crate::theory::path_to(&parent, s, &g.zeta_pi)));
+        }
+        if m == Tri::Unknown && exit.is_none() {
+            verdict = Tri::Unknown;
+            exit = Some(crate::theory::path_to(&parent, s, &g.zeta_pi));
+        }
+    }
+    (verdict, exit)
+}
+
 /// Runs every checker on an instance and assembles the certificate.
 pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Report<S>> {
     let Some(c) = inst.threshold.clone() else {
@@ -198,7 +239,7 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
         &c,
         &d,
         &weights,
-        horizon,
+        settings.max_steps,
         settings.work_budget,
         tol,
     );
@@ -223,27 +264,43 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
             }),
         ),
     );
-    claims.insert(
-        "def2.reliable".into(),
-        Claim::new(
-            "∀ s ∈ D ∩ G_f(π), every s_t ∈ supp P(s_t | s₀ = s, π) lies in G_f(π)",
-            format!("{reading_d}; reachability over the supports of π and P"),
-            def2.holds,
-            to_value(&def2),
-        ),
+    let mut d2 = Claim::new(
+        "∀ s ∈ D ∩ G_f(π), every s_t ∈ supp P(s_t | s₀ = s, π) lies in G_f(π)",
+        format!("{reading_d}; reachability over the supports of π and P"),
+        def2.holds,
+        to_value(&def2),
     );
+    if def2.starts.is_empty() {
+        // D ∩ G = ∅: the quantifier ranges over nothing.
+        d2 = d2.status("vacuous");
+    }
+    claims.insert("def2.reliable".into(), d2);
+    // D ⊆ G, and everything reachable from D stays in G.
+    let (strong_holds, strong_exit) = def2_strong(inst, &g, &d);
+    let mut d2s = Claim::new(
+        "D ⊆ G_f(π), and every s_t ∈ supp P(s_t | s₀ = s, π) for s ∈ D lies in G_f(π)",
+        format!("{reading_d}; stronger than Def. 2, which starts only from D ∩ G"),
+        strong_holds,
+        json!({ "outside_g_in_d": d.iter().copied().filter(|&s| g.member[s] != Tri::True).collect::<Vec<_>>(), "exit": to_value(&strong_exit) }),
+    );
+    if d.is_empty() {
+        d2s = d2s.status("vacuous");
+    }
+    claims.insert("def2.strong".into(), d2s);
+    // Def. 3 quantifies over D: with D = ∅ it says nothing.
+    let def3_claim = |c: Claim| if d.is_empty() { c.status("vacuous") } else { c };
     claims.insert(
         "def3.cond1".into(),
-        Claim::new(
+        def3_claim(Claim::new(
             "∀ s ∈ D: ζ_f(s,π) ≤ c",
             reading_d.clone(),
             def3.cond1,
             json!({ "violations": to_value(&def3.cond1_violations) }),
-        ),
+        )),
     );
     claims.insert(
         "def3.cond2".into(),
-        Claim::new(
+        def3_claim(Claim::new(
             "∀ s ∈ D: max_{â ∈ supp π(·|s)} ζ_f(M(s,â),π) ≤ ζ_f(s,π)",
             format!(
                 "{reading_d}; M read as: {}",
@@ -255,16 +312,16 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
             ),
             def3.cond2,
             json!({ "violations": to_value(&def3.cond2_violations) }),
-        ),
+        )),
     );
     claims.insert(
         "def3.lyapunov".into(),
-        Claim::new(
+        def3_claim(Claim::new(
             "π is a Lyapunov policy: Def. 3 (1) ∧ (2)",
             reading_d.clone(),
             def3.lyapunov,
             json!({ "cond1": def3.cond1, "cond2": def3.cond2 }),
-        ),
+        )),
     );
     let mut lit = Claim::new(
         "In a deterministic MDP, a Lyapunov policy (Def. 3) is reliable (Def. 2)",
@@ -273,6 +330,7 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
         to_value(&thm1),
     );
     lit.counterexample = thm1.implication.counterexample;
+    lit = lit.implication(thm1.implication.hypothesis);
     if !thm1.implication.applicable {
         lit = lit.status("not_applicable");
     }
@@ -284,14 +342,19 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
         to_value(&thm1_r),
     );
     var.counterexample = thm1_r.implication.counterexample;
+    var = var.implication(thm1_r.implication.hypothesis);
+    if def2.starts.is_empty() {
+        var = var.status("vacuous");
+    }
     claims.insert("thm1.reachable".into(), var);
     let mut l2 = Claim::new(
         "Risk(π)|_{s₀,a₀} = sup_T E[ζ_T/ζ₀] = sup_T E[(Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] + ζ₀)/(ζ₀γ^T)]",
         format!(
-            "every prefix of length ≤ {} from {} (s₀ ∈ D, a₀){}; ζ_t = ζ(s_t,a_t); terms with ζ₀ = 0 or γ^T = 0 are undefined",
+            "every T ≥ 0 by induction (Σ_{{t<T}}[γ^{{t+1}}ζ_{{t+1}} − γ^tζ_t] + ζ₀ = γ^Tζ_T on every path; theory/lemma2.md); \
+             the arithmetic cross-checked on every prefix of length ≤ {} from {} (s₀ ∈ D, a₀){}; ζ_t = ζ(s_t,a_t); terms with ζ₀ = 0 or γ^T = 0 are undefined",
             lemma2.horizon_checked,
             if lemma2.complete {
-                "every"
+                "every pair"
             } else {
                 "the first pairs"
             },
@@ -311,21 +374,41 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
     }
     claims.insert("lemma2.identity".into(), l2);
     let p3_holds = prop3.hypothesis.implies(prop3.bound);
-    let mut p3c = Claim::new(
-        "If E_{d(s₀)} ζ(s₀,π) ≤ c then ∀ s ∈ D, T: E Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] ≤ (1−γ^T)/(1−γ)·max_{s∈D}(γ E ζ(s',π) − ζ(s,π))",
+    let p3_cover = if let Some(f) = prop3.failures.first() {
+        format!("decided: it fails at T = {} from state {}", f.length, f.state)
+    } else if prop3.complete {
         format!(
-            "Eq. 78–81 for the given π (Π = {{π}}), every s ∈ D and T ≤ {horizon}; ζ_t = ζ(s_t,π); {reading_d}"
+            "decided for every T ≥ 1: T checked one by one up to {} from some start, every later T settled by the limit of the bound (theory/prop3.md)",
+            prop3.longest_checked
+        )
+    } else {
+        format!(
+            "covered T ≤ {} only ({})",
+            prop3.covered_length.unwrap_or(0),
+            prop3.undecided_reason.clone().unwrap_or_default()
+        )
+    };
+    let mut p3c = Claim::new(
+        "If E_{d(s₀)} ζ(s₀,π) ≤ c then ∀ s ∈ D, T ≥ 1: E Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] ≤ (1−γ^T)/(1−γ)·max_{s∈D}(γ E ζ(s',π) − ζ(s,π))",
+        format!(
+            "Eq. 78–81 for the given π (Π = {{π}}); {p3_cover}; ζ_t = ζ(s_t,π); {reading_d}"
         ),
         p3_holds,
         to_value(&prop3),
     );
     p3c.counterexample = prop3.hypothesis.is_true() && prop3.bound.is_false();
-    if !prop3.checked {
-        p3c = p3c.status(if d.is_empty() {
-            "not_applicable"
-        } else {
-            "not_checked"
-        });
+    p3c = p3c.implication(prop3.hypothesis);
+    // Bounded: undecided only because some starts reached the step cap (not a tight limit,
+    // not an f64 comparison).
+    let only_budget = prop3
+        .starts
+        .iter()
+        .filter(|s| !s.all_t.is_true())
+        .all(|s| s.settled == crate::theory::prop3::Settled::Budget);
+    if d.is_empty() {
+        p3c = p3c.status("vacuous");
+    } else if p3c.status == "undecided" && !prop3.complete && only_budget {
+        p3c = p3c.status("bounded");
     }
     claims.insert("prop3.bound".into(), p3c);
     let mut p1 = Claim::new(
@@ -335,6 +418,7 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
         to_value(&prop1),
     );
     p1.counterexample = prop1.implication.counterexample;
+    p1 = p1.implication(prop1.implication.hypothesis);
     if !prop1.coverage.computed && !prop1.implication.conclusion.is_true() {
         // Without π* the hypothesis cannot be evaluated; the evidence still says whether a
         // reliable policy exists.
@@ -347,7 +431,9 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
         .filter(|(_, c)| c.counterexample)
         .map(|(k, _)| k.clone())
         .collect();
-    let exit_code = if def2.holds.is_true() && def3.lyapunov.is_true() {
+    // Nothing was certified when Def. 2's domain D ∩ G is empty.
+    let vacuous = def2.starts.is_empty();
+    let exit_code = if def2.holds.is_true() && def3.lyapunov.is_true() && !vacuous {
         0
     } else {
         1
@@ -377,8 +463,9 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
             action_names: mdp.action_names.clone(),
         },
         summary: Summary {
-            reliable: def2.holds.to_option(),
-            lyapunov: def3.lyapunov.to_option(),
+            reliable: claims["def2.reliable"].holds,
+            lyapunov: claims["def3.lyapunov"].holds,
+            vacuous,
             counterexamples,
             exit_code,
         },

@@ -5,14 +5,16 @@
 //! checkers. The table and the SVG show where LUC's policy stays in the reliable region while the
 //! baseline's leaves it (the paper's Figure 1), and where that effect appears and disappears.
 //!
-//! The baseline's penalty does not depend on β, so its verdict is one row per β̂.
+//! The baseline's penalty does not depend on β, so its verdict is one row per β̂. A run that did
+//! not converge has no policy: its point has no verdict (`effect: null`), counts in no window,
+//! and is listed apart.
 
 use crate::certificate::certify;
 use crate::error::{Error, Result};
 use crate::mdp::Instance;
 use crate::mdp::fixture::AnyInstance;
 use crate::num::Scalar;
-use crate::solve::luc::{EstimationConfig, Method, induced_instance};
+use crate::solve::luc::{EstimationConfig, Method, estimate_instance, induce};
 use crate::theory::Settings;
 use serde::{Deserialize, Serialize};
 
@@ -46,12 +48,16 @@ impl Default for SweepConfig {
 /// The verdicts of one method at one grid point.
 #[derive(Clone, Debug, Serialize)]
 pub struct Verdict {
-    /// Definition 2 (`None`: undecided in f64).
+    /// Definition 2 (`None`: undecided, or no policy because the run did not converge).
     pub reliable: Option<bool>,
-    /// Definition 3.
+    /// Definition 3 (`None` likewise).
     pub lyapunov: Option<bool>,
-    /// Whether the estimation converged.
+    /// Whether the estimation converged (only then is there a policy and a verdict).
     pub converged: bool,
+    /// How the estimation ended (`Converged`, `MaxIterations`, `Diverged`, `Undefined`).
+    pub status: crate::solve::Status,
+    pub sweeps: usize,
+    pub residual: f64,
 }
 
 /// One grid point.
@@ -61,12 +67,28 @@ pub struct Point {
     pub beta: f64,
     pub baseline: Verdict,
     pub luc: Verdict,
+    /// The Figure-1 effect (LUC's policy reliable, the baseline's not); `null` when either run
+    /// did not converge or a verdict is undecided.
+    pub effect: Option<bool>,
 }
 
 impl Point {
-    /// The Figure-1 effect: LUC's policy is reliable and the baseline's is not.
-    pub fn effect(&self) -> bool {
-        self.luc.reliable == Some(true) && self.baseline.reliable == Some(false)
+    fn new(beta_hat: f64, beta: f64, baseline: Verdict, luc: Verdict) -> Point {
+        let effect = match (luc.reliable, baseline.reliable) {
+            (Some(l), Some(b)) if luc.converged && baseline.converged => Some(l && !b),
+            _ => None,
+        };
+        Point {
+            beta_hat,
+            beta,
+            baseline,
+            luc,
+            effect,
+        }
+    }
+    /// Both runs converged.
+    pub fn converged(&self) -> bool {
+        self.luc.converged && self.baseline.converged
     }
 }
 
@@ -75,20 +97,31 @@ impl Point {
 pub struct SweepReport {
     pub fixture: String,
     pub config: SweepConfig,
+    /// Grid points at which a run did not converge (they count in no window).
+    pub not_converged: usize,
     pub points: Vec<Point>,
 }
 
 fn verdict<S: Scalar>(inst: &Instance<S>, cfg: &EstimationConfig) -> Result<Verdict> {
-    let (est, induced) = induced_instance(inst, cfg)?;
-    let settings = Settings::default();
-    let report = match induced {
-        AnyInstance::Exact(i) => certify(&i, &settings)?.certificate,
-        AnyInstance::Float(i) => certify(&i, &settings)?.certificate,
+    let est = estimate_instance(inst, cfg)?;
+    let converged = est.convergence.status == crate::solve::Status::Converged;
+    let (reliable, lyapunov) = if converged && est.policy.is_some() {
+        let settings = Settings::default();
+        let report = match induce(inst, cfg, &est)? {
+            AnyInstance::Exact(i) => certify(&i, &settings)?.certificate,
+            AnyInstance::Float(i) => certify(&i, &settings)?.certificate,
+        };
+        (report.summary.reliable, report.summary.lyapunov)
+    } else {
+        (None, None)
     };
     Ok(Verdict {
-        reliable: report.summary.reliable,
-        lyapunov: report.summary.lyapunov,
-        converged: est.convergence.status == crate::solve::Status::Converged,
+        reliable,
+        lyapunov,
+        converged: converged && est.policy.is_some(),
+        status: est.convergence.status,
+        sweeps: est.convergence.iterations,
+        residual: est.convergence.residual,
     })
 }
 
@@ -135,17 +168,13 @@ pub fn run<S: Scalar>(inst: &Instance<S>, cfg: &SweepConfig) -> Result<SweepRepo
                     ..cfg.estimation.clone()
                 },
             )?;
-            points.push(Point {
-                beta_hat: bh,
-                beta: b,
-                baseline: base.clone(),
-                luc,
-            });
+            points.push(Point::new(bh, b, base.clone(), luc));
         }
     }
     Ok(SweepReport {
         fixture: inst.name.clone(),
         config: cfg.clone(),
+        not_converged: points.iter().filter(|p| !p.converged()).count(),
         points,
     })
 }
@@ -158,8 +187,18 @@ fn yes(v: Option<bool>) -> &'static str {
     }
 }
 
+/// A verdict cell: the verdict, or the status of a run that did not converge.
+fn cell(v: &Verdict, x: Option<bool>) -> String {
+    if v.converged {
+        yes(x).to_string()
+    } else {
+        format!("not converged ({:?})", v.status)
+    }
+}
+
 impl SweepReport {
-    /// The β̂ intervals (grid points, inclusive) of the effect, per β.
+    /// The β̂ intervals (grid points, inclusive) of the effect, per β: runs of consecutive
+    /// points with `effect: true` (a point without a verdict ends a window).
     pub fn windows(&self) -> Vec<(f64, Vec<(f64, f64)>)> {
         self.config
             .beta
@@ -168,7 +207,7 @@ impl SweepReport {
                 let mut out: Vec<(f64, f64)> = Vec::new();
                 let mut open: Option<(f64, f64)> = None;
                 for p in self.points.iter().filter(|p| p.beta == b) {
-                    if p.effect() {
+                    if p.effect == Some(true) {
                         open = Some(match open {
                             Some((a, _)) => (a, p.beta_hat),
                             None => (p.beta_hat, p.beta_hat),
@@ -191,7 +230,11 @@ impl SweepReport {
             self.points.len(),
             self.config.estimation.policy
         );
-        s.push_str("Where LUC's policy is reliable (Def. 2) and the baseline's is not:\n\n");
+        s.push_str(&format!(
+            "Grid points where a run did not converge (no policy, no verdict; in no window): {}.\n\n",
+            self.not_converged
+        ));
+        s.push_str("Where LUC's policy is reliable (Def. 2) and the baseline's is not (converged runs only):\n\n");
         s.push_str("| β | β̂ windows (grid points) |\n|---|---|\n");
         for (b, w) in self.windows() {
             let w = if w.is_empty() {
@@ -213,11 +256,15 @@ impl SweepReport {
                 "| {:.4} | {} | {} | {} | {} | {} | {} |\n",
                 p.beta_hat,
                 p.beta,
-                yes(p.baseline.reliable),
-                yes(p.baseline.lyapunov),
-                yes(p.luc.reliable),
-                yes(p.luc.lyapunov),
-                if p.effect() { "**yes**" } else { "" }
+                cell(&p.baseline, p.baseline.reliable),
+                cell(&p.baseline, p.baseline.lyapunov),
+                cell(&p.luc, p.luc.reliable),
+                cell(&p.luc, p.luc.lyapunov),
+                match p.effect {
+                    Some(true) => "**yes**",
+                    Some(false) => "",
+                    None => "—",
+                }
             ));
         }
         s
@@ -244,7 +291,7 @@ impl SweepReport {
             let mut chart = ChartBuilder::on(&root)
                 .caption(
                     format!(
-                        "{}: Def. 2 (green: only LUC reliable; grey: both; orange: only the baseline; red: neither)",
+                        "{}: Def. 2 (green: only LUC reliable; grey: both; orange: only the baseline; red: neither; blank: not converged)",
                         self.fixture
                     ),
                     ("sans-serif", 18),
@@ -272,6 +319,7 @@ impl SweepReport {
                 .draw()
                 .map_err(|e| err(e.to_string()))?;
             let colour = |p: &Point| match (p.luc.reliable, p.baseline.reliable) {
+                _ if !p.converged() => RGBColor(255, 255, 255),
                 (Some(true), Some(false)) => RGBColor(46, 160, 67),
                 (Some(true), Some(true)) => RGBColor(190, 190, 190),
                 (Some(false), Some(true)) => RGBColor(240, 150, 40),

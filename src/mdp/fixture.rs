@@ -930,6 +930,21 @@ pub fn build<S: Scalar>(
                 ),
             ));
         }
+        // The tuple's reward is r(s,a) itself when the fixture gives the reward table.
+        if let Some(table) = &mdp.reward
+            && r.identity_eq(&table[s * m + a], 1e-9) != crate::num::Tri::True
+        {
+            return Err(ctx.err(
+                format!("dataset[{i}][2]"),
+                format!(
+                    "reward {} contradicts the fixture's reward r({}, {}) = {}",
+                    r.show(),
+                    states.list[s],
+                    actions.list[a],
+                    table[s * m + a].show()
+                ),
+            ));
+        }
         dataset.push(Sample { s, a, r, next: s2 });
     }
 
@@ -949,7 +964,19 @@ pub fn build<S: Scalar>(
     };
 
     let threshold = match &raw.threshold {
-        Some(t) => Some(ctx.num::<S>(t, || "threshold".into())?),
+        Some(t) => {
+            let c = ctx.num::<S>(t, || "threshold".into())?;
+            if c < S::zero() {
+                return Err(ctx.err(
+                    "threshold",
+                    format!(
+                        "c = {} is negative (ζ ≥ 0, so G would be empty for every policy)",
+                        c.show()
+                    ),
+                ));
+            }
+            Some(c)
+        }
         None => None,
     };
     let dataset_states = match &raw.dataset_states {
@@ -1281,6 +1308,19 @@ pub fn to_json<S: Scalar>(inst: &Instance<S>) -> serde_json::Value {
 }
 
 /// Parses a CLI number (`"3/4"`, `"0.5"`, `"2"`) into the instance's arithmetic.
+/// A threshold c from the command line (`what` names the option): a number ≥ 0 (ζ is never
+/// negative, so a negative c leaves every region empty).
+pub fn parse_cli_threshold<S: Scalar>(s: &str, what: &str) -> Result<S> {
+    let c: S = parse_cli_number(s, what)?;
+    if c < S::zero() {
+        return Err(Error::Usage(format!(
+            "{what}: c = {} is negative (ζ ≥ 0, so G would be empty for every policy)",
+            c.show()
+        )));
+    }
+    Ok(c)
+}
+
 pub fn parse_cli_number<S: Scalar>(s: &str, what: &str) -> Result<S> {
     if S::EXACT {
         parse_rational(s)

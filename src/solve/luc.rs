@@ -12,7 +12,7 @@
 //!     = ζ(s,π) + β (E_{s'} ζ(s',π) − ζ(s,a))`.
 //!
 //!   Eq. 6 as printed only subtracts (`f ← f − β̂ E L`); the evident intent, implemented here, is
-//!   the penalised Bellman backup (`../shared/paper.md`, "The LUC value estimation");
+//!   the penalised Bellman backup (the paper, Sec. 4.2, Eq. 6 and the text around it);
 //! * at pairs not in D that the policy takes (`π_k(a|s) > 0`), PBRL's OOD penalty:
 //!   `f_{k+1}(s,a) = max(f_k(s,a) − β_ood ζ(s,a), floor)`, the floor being a lower bound of every
 //!   penalised return, `(min(0, min r̂) − β̂(1+β) max ζ)/(1−γ)` by default; other pairs keep
@@ -354,8 +354,39 @@ fn iterate(
     })
 }
 
+/// Runs the estimation of `cfg` on a fixture's MDP, dataset and ζ (in f64).
+pub fn estimate_instance<S: Scalar>(inst: &Instance<S>, cfg: &EstimationConfig) -> Result<Estimate> {
+    let f64_inst = inst.to_f64();
+    estimate(
+        inst.mdp.n_states,
+        inst.mdp.n_actions,
+        f64_inst.mdp.gamma,
+        &f64_inst.dataset,
+        &f64_inst.zeta,
+        cfg,
+    )
+}
+
+/// The error for an estimation that ended without a converged policy: its status, sweeps and
+/// residual (and the reason, when the policy is undefined).
+pub fn not_converged(name: &str, est: &Estimate, cfg: &EstimationConfig) -> Error {
+    let c = &est.convergence;
+    Error::Unsupported(format!(
+        "{name}: the estimation did not converge: {:?} after {} sweeps, residual {:.3e} (tolerance {:.1e}){}: no policy",
+        c.status,
+        c.iterations,
+        c.residual,
+        cfg.tolerance,
+        c.reason
+            .as_ref()
+            .map(|r| format!(" ({r})"))
+            .unwrap_or_default()
+    ))
+}
+
 /// Runs the estimation on a fixture's MDP, dataset and ζ and returns the fixture with its policy
-/// replaced by the induced one (and a description saying so), ready for `luc check`. A greedy
+/// replaced by the induced one (and a description saying so), ready for `luc check`; an
+/// estimation that did not converge is an error ([`not_converged`]), never a policy. A greedy
 /// policy keeps the fixture's arithmetic (its probabilities are exactly `1/k` over the `k` tied
 /// maximisers, so an exact fixture stays exact); a softmax or proportional policy makes it an f64
 /// instance.
@@ -363,28 +394,21 @@ pub fn induced_instance<S: Scalar>(
     inst: &Instance<S>,
     cfg: &EstimationConfig,
 ) -> Result<(Estimate, AnyInstance)> {
+    let est = estimate_instance(inst, cfg)?;
+    let induced = induce(inst, cfg, &est)?;
+    Ok((est, induced))
+}
+
+/// The fixture with its policy replaced by a converged estimate's (see [`induced_instance`]).
+pub fn induce<S: Scalar>(
+    inst: &Instance<S>,
+    cfg: &EstimationConfig,
+    est: &Estimate,
+) -> Result<AnyInstance> {
     let f64_inst = inst.to_f64();
     let (n, m) = (inst.mdp.n_states, inst.mdp.n_actions);
-    let est = estimate(
-        n,
-        m,
-        f64_inst.mdp.gamma,
-        &f64_inst.dataset,
-        &f64_inst.zeta,
-        cfg,
-    )?;
-    let Some(pi) = &est.policy else {
-        return Err(Error::Unsupported(format!(
-            "{}: the estimation ended `{:?}` after {} sweeps{}: no policy to check",
-            inst.name,
-            est.convergence.status,
-            est.convergence.iterations,
-            est.convergence
-                .reason
-                .as_ref()
-                .map(|r| format!(" ({r})"))
-                .unwrap_or_default()
-        )));
+    let (Some(pi), Status::Converged) = (&est.policy, est.convergence.status) else {
+        return Err(not_converged(&inst.name, est, cfg));
     };
     let method = match cfg.method {
         Method::Luc => "LUC",
@@ -403,7 +427,7 @@ pub fn induced_instance<S: Scalar>(
             cfg.policy
         )
     };
-    let out = if cfg.policy == PolicyForm::Greedy {
+    Ok(if cfg.policy == PolicyForm::Greedy {
         let mut i = inst.clone();
         for s in 0..n {
             let k = (0..m).filter(|&a| pi.in_support(s, a)).count() as u64;
@@ -422,8 +446,73 @@ pub fn induced_instance<S: Scalar>(
         i.policy = pi.clone();
         i.description = describe(&i.description);
         AnyInstance::Float(i)
+    })
+}
+
+/// Which deterministic policies are fixed points of the greedy estimation.
+#[derive(Clone, Debug, Serialize)]
+pub struct GreedyFixedPoints {
+    /// Every deterministic policy was tried (`false`: `|A|^|S|` is past the limit; nothing is
+    /// decided).
+    pub enumerated: bool,
+    pub policies_checked: usize,
+    /// The deterministic policies π (an action per state) whose penalised evaluation `f_π`
+    /// (from `f₀ = 0`, as the iteration starts) is strictly maximised by π at every state, so that
+    /// the greedy step maps `f_π` to itself.
+    pub fixed_points: Vec<Vec<usize>>,
+}
+
+/// Decides, by enumeration when `|A|^|S| ≤ limit`, which deterministic policies are fixed points
+/// of the greedy estimation of `cfg` (policy evaluation with [`evaluate`], then the greedy
+/// step). A greedy iteration that does not converge on an instance with none has no
+/// deterministic policy to converge to: a finding about the instance, not a policy.
+pub fn greedy_fixed_points<S: Scalar>(
+    inst: &Instance<S>,
+    cfg: &EstimationConfig,
+    limit: usize,
+) -> Result<GreedyFixedPoints> {
+    let (n, m) = (inst.mdp.n_states, inst.mdp.n_actions);
+    let total = (0..n).try_fold(1usize, |acc, _| acc.checked_mul(m).filter(|&t| t <= limit));
+    let Some(total) = total else {
+        return Ok(GreedyFixedPoints {
+            enumerated: false,
+            policies_checked: 0,
+            fixed_points: Vec::new(),
+        });
     };
-    Ok((est, out))
+    let f64_inst = inst.to_f64();
+    let mut fixed_points = Vec::new();
+    let mut actions = vec![0usize; n];
+    for _ in 0..total {
+        let pi = Policy::deterministic(m, &actions);
+        let e = evaluate(
+            n,
+            m,
+            f64_inst.mdp.gamma,
+            &f64_inst.dataset,
+            &f64_inst.zeta,
+            &pi,
+            cfg,
+        )?;
+        if e.convergence.status == Status::Converged
+            && policy_from(&e.f, n, m, PolicyForm::Greedy)?.probs == pi.probs
+        {
+            fixed_points.push(actions.clone());
+        }
+        // The next policy in mixed-radix order.
+        for a in actions.iter_mut() {
+            *a += 1;
+            if *a < m {
+                break;
+            }
+            *a = 0;
+        }
+    }
+    Ok(GreedyFixedPoints {
+        enumerated: true,
+        policies_checked: total,
+        fixed_points,
+    })
 }
 
 #[cfg(test)]

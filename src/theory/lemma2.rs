@@ -2,11 +2,21 @@
 //! `Risk(π)|_{s₀,a₀} = sup_T E_π[ζ_T/ζ₀] = sup_T E_π[(Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] + ζ₀)/(ζ₀γ^T)]`,
 //! with `ζ_t = ζ(s_t,a_t)` along `s₀ a₀ s₁ a₁ …`, `a_t ∼ π(·|s_t)` for `t ≥ 1`.
 //!
-//! The identity is telescoping: on every path, `Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] + ζ₀ = γ^T ζ_T`.
-//! The checker enumerates every trajectory prefix up to the horizon, checks the path identity on
-//! each, and the two expectations for every `T` (both computed independently, exactly in rational
-//! mode). It is undefined where `ζ₀ = 0`, or `γ = 0` and `T ≥ 1`: those terms are skipped and
-//! counted. The supremum over all `T ≥ 0` is replaced by the maximum over `T ≤ H`.
+//! **For every T, by induction.** On every path, `Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] + ζ₀ = γ^T ζ_T`
+//! is an inductive invariant: at `T = 0` both sides are `ζ₀`, and going from `T` to `T + 1` adds
+//! `γ^{T+1}ζ_{T+1} − γ^Tζ_T` to the left and turns `γ^Tζ_T` into `γ^{T+1}ζ_{T+1}` on the right.
+//! So the two expectations agree at every `T` where `ζ₀γ^T ≠ 0`, and so do their suprema: the
+//! lemma holds for every `T ≥ 0` wherever it is defined. It is undefined where `ζ₀ = 0`, or
+//! `γ = 0` and `T ≥ 1`: those terms are skipped and counted.
+//!
+//! **The cross-check, bounded.** The checker enumerates every trajectory prefix up to the horizon
+//! `H` (lowered to fit the prefix budget), checks the path identity on each, and the two
+//! expectations for every `T ≤ H` (both computed independently, exactly in rational mode): a check
+//! of the arithmetic, whose coverage the verdict states.
+//!
+//! **The risk itself**, `sup_{T≥0} E[ζ_T/ζ₀]`, is enclosed: below by the maximum over `T ≤ H`,
+//! above by that and the largest `ζ(s,a)/ζ₀` over the pairs the chain can occupy after `H`
+//! steps (the closure of its support at step `H + 1`). Where the two meet the supremum is exact.
 
 use crate::mdp::{Policy, TabularMdp};
 use crate::num::{Scalar, Tri};
@@ -28,16 +38,59 @@ pub struct Lemma2Failure<S: Scalar> {
     pub kind: &'static str,
 }
 
-/// The bounded recoverability risk of one starting pair.
+/// The recoverability risk `sup_{T≥0} E[ζ_T/ζ₀]` of one starting pair, enclosed.
 #[derive(Clone, Debug, Serialize)]
 #[serde(bound = "")]
 pub struct PairRisk<S: Scalar> {
     pub s0: usize,
     pub a0: usize,
-    /// `max_{T ≤ H} E[ζ_T/ζ₀]` (`None` when `ζ₀ = 0`).
+    /// `max_{T ≤ H} E[ζ_T/ζ₀]`, a lower bound of the risk (`None` when `ζ₀ = 0`).
     #[serde(serialize_with = "crate::num::ser_opt")]
-    pub risk: Option<S>,
+    pub risk_lower: Option<S>,
     pub argmax_t: Option<usize>,
+    /// An upper bound of the risk: `risk_lower` or the largest `ζ(s,a)/ζ₀` over the pairs
+    /// occupied after step `H`, whichever is larger.
+    #[serde(serialize_with = "crate::num::ser_opt")]
+    pub risk_upper: Option<S>,
+    /// The two bounds meet: `risk_lower` is the supremum over every `T ≥ 0`.
+    pub exact: bool,
+}
+
+/// The largest `ζ(s,a)`, `π(a|s) > 0`, over the pairs the chain started at `(s0, a0)` can occupy
+/// at any step after `h`; `None` when it can occupy none (no successor).
+fn zeta_after<S: Scalar>(
+    mdp: &TabularMdp<S>,
+    policy: &Policy<S>,
+    zeta: &[S],
+    s0: usize,
+    a0: usize,
+    h: usize,
+) -> Option<S> {
+    let n = mdp.n_states;
+    let mut cur = vec![false; n];
+    for &u in mdp.support(s0, a0) {
+        cur[u as usize] = true;
+    }
+    // The support of s_{h+1}.
+    for _ in 1..=h {
+        let mut next = vec![false; n];
+        for s in (0..n).filter(|&s| cur[s]) {
+            for a in policy.support(s) {
+                for &u in mdp.support(s, a) {
+                    next[u as usize] = true;
+                }
+            }
+        }
+        cur = next;
+    }
+    let sources: Vec<usize> = (0..n).filter(|&s| cur[s]).collect();
+    let (order, _, _) = super::bfs(mdp, policy, &sources);
+    let m = mdp.n_actions;
+    order
+        .into_iter()
+        .flat_map(|s| policy.support(s).map(move |a| (s, a)))
+        .map(|(s, a)| zeta[s * m + a].clone())
+        .reduce(S::max_of)
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -56,7 +109,7 @@ pub struct Lemma2Verdict<S: Scalar> {
     /// Expectation terms skipped because they are undefined (`ζ₀ = 0`, or `γ = 0` with `T ≥ 1`).
     pub undefined_terms: usize,
     pub failures: Vec<Lemma2Failure<S>>,
-    /// Per pair (first 1000), the bounded risk.
+    /// Per pair (first 1000), the risk enclosed.
     pub risks: Vec<PairRisk<S>>,
 }
 
@@ -257,11 +310,20 @@ pub fn check_lemma2<S: Scalar>(
                 out.holds = out.holds.and(v);
             }
             if out.risks.len() < 1000 {
+                let upper = risk.as_ref().map(|(lo, _)| {
+                    match zeta_after(mdp, policy, zeta, s0, a0, h) {
+                        Some(z) => S::max_of(lo.clone(), z / zeta0.clone()),
+                        None => lo.clone(),
+                    }
+                });
+                let exact = matches!((&risk, &upper), (Some((lo, _)), Some(up)) if lo == up);
                 out.risks.push(PairRisk {
                     s0,
                     a0,
                     argmax_t: risk.as_ref().map(|r| r.1),
-                    risk: risk.map(|r| r.0),
+                    risk_lower: risk.map(|r| r.0),
+                    risk_upper: upper,
+                    exact,
                 });
             }
         }

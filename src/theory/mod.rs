@@ -27,11 +27,15 @@ use serde::Serialize;
 pub struct Settings {
     /// Tolerance of `f64` comparisons (ignored in exact mode).
     pub tolerance: f64,
-    /// Trajectory length up to which Lemma 2 and Prop. 3 are checked.
+    /// Trajectory length up to which Lemma 2's cross-check enumerates prefixes (and its lower
+    /// bound of the risk looks).
     pub horizon: usize,
-    /// Most trajectory prefixes Lemma 2 enumerates.
+    /// Most trajectory prefixes Lemma 2's cross-check enumerates.
     pub path_budget: usize,
-    /// Most `|D| × H × |transitions|` work Prop. 3 spends on exact distributions.
+    /// Most lengths `T` Prop. 3 checks one by one from a start before the claim is only
+    /// `bounded`.
+    pub max_steps: usize,
+    /// Most `|D| × T × (|transitions| + |S|)` work Prop. 3 spends on exact distributions.
     pub work_budget: usize,
     /// Per-start reachable sets are listed when `|D ∩ G| × |S|` is at most this.
     pub per_start_limit: usize,
@@ -43,6 +47,7 @@ impl Default for Settings {
             tolerance: 1e-9,
             horizon: 6,
             path_budget: 200_000,
+            max_steps: 10_000,
             work_budget: 50_000_000,
             per_start_limit: 1_000_000,
         }

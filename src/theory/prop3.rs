@@ -1,13 +1,31 @@
 //! Proposition 3 (Eq. 72–81), the one-step bound on the trajectory sum. For a policy π and
 //! `s ∈ D`, with `ζ_t = ζ(s_t,π)` and `δ(s) = γ E_{s'∼P(·|s,π)} ζ(s',π) − ζ(s,π)`, the proof's
-//! chain (78)–(81) concludes
+//! chain (78)–(81) concludes, for every `T ≥ 1`,
 //!
-//! `E_{τ_T∼π, s₀=s} Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] ≤ (1−γ^T)/(1−γ) · max_{s'∈D} δ(s')`,
+//! `LHS_T(s) = E_{τ_T∼π, s₀=s} Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] ≤ (1−γ^T)/(1−γ) · M = RHS_T`,
+//! `M = max_{s'∈D} δ(s')`,
 //!
-//! under the hypothesis `E_{d(s₀)} ζ(s₀,π) ≤ c` (d the empirical state distribution of D). The
-//! checker computes both sides exactly for every `T ≤ H` by propagating the state distribution
-//! (no sampling), and also the identity that the proof's step (a) rests on,
-//! `E Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] = Σ_{t<T} γ^t E[δ(s_t)]`, which always holds.
+//! under the hypothesis `E_{d(s₀)} ζ(s₀,π) ≤ c` (d the empirical state distribution of D).
+//!
+//! **Deciding it for every T.** The left side telescopes to `γ^T E ζ_T − ζ₀`, so with
+//! `b_T = γ^T (E ζ_T + M/(1−γ))` and `L = ζ₀ + M/(1−γ)` the bound at `T` reads `b_T ≤ L`, and
+//! `b_T → 0` geometrically: `|b_T| ≤ γ^T (max ζ + |M|/(1−γ))`, and `b_T ≤ γ^T (ζ_hi + M/(1−γ))`
+//! with `ζ_hi` the largest `ζ(·,π)` reachable from `s`. Hence, per start:
+//! * `L > 0` (the limit inequality is strict): every `T` with `γ^T (ζ_hi + M/(1−γ)) ≤ L` holds,
+//!   and so does every later one; the `T` before that settling length are checked one by one;
+//! * `L < 0`: the bound fails at some `T` (since `b_T → 0 > L`); the first failing `T` is found
+//!   by checking one by one;
+//! * `L = 0` (a tight limit): the bound reads `E ζ_T ≤ ζ₀` for every `T`. Decided true when
+//!   `ζ(·,π)` is a supermartingale on the states reachable from `s` (`E[ζ(s',π) | s] ≤ ζ(s,π)`
+//!   at each: then `E ζ_T` never rises above `ζ₀`), when `ζ_hi + M/(1−γ) ≤ 0`, or when the state
+//!   distribution repeats exactly (`μ_T = μ_{T'}` makes `b` geometric along each residue class:
+//!   `b_{t+kp} = γ^{kp} b_t`); decided false at a failing `T`; otherwise undecided after
+//!   [`TIGHT_STEPS`] steps at most, with the reason.
+//!
+//! The distributions are propagated exactly (no sampling; rationals for exact fixtures). A start
+//! that reaches the step cap before it is decided leaves the claim `bounded`, with the `T`
+//! covered. Also computed on every `(s, T)` checked: the identity that the proof's step (a)
+//! rests on, `LHS_T = Σ_{t<T} γ^t E[δ(s_t)]`, which always holds.
 //!
 //! The bound needs step (c), "states reached from D stay in D". The variant the harness proves
 //! (`closed` below): if every state reached within `T−1` steps lies in D, the bound holds for `T`.
@@ -16,6 +34,8 @@
 use crate::mdp::{Policy, TabularMdp};
 use crate::num::{Scalar, Tri};
 use serde::Serialize;
+use std::collections::HashMap;
+use std::hash::{Hash, Hasher};
 
 /// The worst `(s, T)` for the bound, or a failing one.
 #[derive(Clone, Debug, Serialize)]
@@ -35,28 +55,79 @@ pub struct Prop3Point<S: Scalar> {
     pub escape: Option<usize>,
 }
 
+/// How a start's "for every T ≥ 1" was settled.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Settled {
+    /// `L > 0`: past `settle_length` every `T` holds by the geometric bound.
+    Margin,
+    /// A failing `T` was found (the first one).
+    Counterexample,
+    /// The state distribution repeated exactly: every later `T` repeats a checked one, scaled.
+    Periodic,
+    /// `ζ_hi + M/(1−γ) ≤ 0`: every `b_T ≤ 0 ≤ L`.
+    NonPositive,
+    /// A tight limit, and `ζ(·,π)` is a supermartingale on the reachable states: `E ζ_T ≤ ζ₀`.
+    Supermartingale,
+    /// `γ = 0`: `b_T = 0` for every `T ≥ 1`, so `T = 1` decides every `T`.
+    GammaZero,
+    /// The step cap was reached first: only `T ≤ steps` is covered.
+    Budget,
+    /// The limit is tight (`L = 0`, or within the f64 tolerance) and neither a repetition of the
+    /// distribution nor the sign test settled it within the step cap.
+    Tight,
+}
+
+/// One start `s ∈ D`: how far the bound was decided.
+#[derive(Clone, Debug, Serialize)]
+#[serde(bound = "")]
+pub struct Prop3Start<S: Scalar> {
+    pub state: usize,
+    /// `L = ζ₀ + M/(1−γ)`, the limit of `RHS_T − LHS_T` as `T → ∞`.
+    #[serde(serialize_with = "crate::num::ser")]
+    pub limit_margin: S,
+    /// The bound for every `T ≥ 1` from this start.
+    pub all_t: Tri,
+    pub settled: Settled,
+    /// The `T` checked one by one (`1..=steps`).
+    pub steps: usize,
+}
+
 #[derive(Clone, Debug, Serialize)]
 #[serde(bound = "")]
 pub struct Prop3Verdict<S: Scalar> {
-    /// Whether the check ran (it is skipped past the work budget).
+    /// Whether the check ran (it does whenever D is not empty).
     pub checked: bool,
-    pub horizon: usize,
+    /// The step cap per start: `min(max_steps, work_budget / (|D| (|P| + |S|)))`.
+    pub step_cap: usize,
+    /// Every start was decided for every `T ≥ 1` (no start stopped at the cap or undecided).
+    pub complete: bool,
+    /// The `T` up to which every start was checked or decided (`usize::MAX` serialised as
+    /// `null` when every start is decided for all `T`).
+    pub covered_length: Option<usize>,
+    /// The longest `T` checked one by one from any start.
+    pub longest_checked: usize,
     /// The paper's hypothesis `E_{d(s₀)} ζ(s₀,π) ≤ c`.
     pub hypothesis: Tri,
     #[serde(serialize_with = "crate::num::ser_opt")]
     pub mean_zeta_on_d: Option<S>,
-    /// The bound for every `s ∈ D`, `T ≤ H`.
+    /// The bound for every `s ∈ D` and every `T ≥ 1` (unknown when bounded or tight).
     pub bound: Tri,
-    /// The identity of step (a) for every `s ∈ D`, `T ≤ H`.
+    /// Why `bound` is unknown, if it is.
+    pub undecided_reason: Option<String>,
+    /// The identity of step (a) on every `(s, T)` checked.
     pub identity: Tri,
-    /// The variant: the bound holds at every `(s, T)` whose reach stays in D.
+    /// The variant: the bound holds at every `(s, T)` checked whose reach stays in D.
     pub closed_variant: Tri,
     /// `max_{s∈D} δ(s)` and the state attaining it.
     #[serde(serialize_with = "crate::num::ser_opt")]
     pub max_delta_on_d: Option<S>,
     pub argmax_delta: Option<usize>,
+    /// Per start (the first 1000), how it was decided.
+    pub starts: Vec<Prop3Start<S>>,
+    /// The first failing `T` of each refuting start (the first 50).
     pub failures: Vec<Prop3Point<S>>,
-    /// The pair with the smallest margin `rhs − lhs` (the tightest case).
+    /// The pair with the smallest margin `rhs − lhs` among those checked (the tightest case).
     pub tightest: Option<Prop3Point<S>>,
 }
 
@@ -80,7 +151,60 @@ pub fn one_step_growth<S: Scalar>(
         .collect()
 }
 
-/// Proposition 3 on every `s ∈ D` and `T ≤ horizon`.
+/// The largest `ζ(·,π)` over the states reachable from `s0` (itself included).
+fn reachable_max<S: Scalar>(
+    mdp: &TabularMdp<S>,
+    policy: &Policy<S>,
+    zeta_pi: &[S],
+    s0: usize,
+) -> S {
+    let (order, _, _) = super::bfs(mdp, policy, &[s0]);
+    order
+        .into_iter()
+        .fold(zeta_pi[s0].clone(), |hi, s| S::max_of(hi, zeta_pi[s].clone()))
+}
+
+/// A hash of a sparse distribution (exact values hash through their nearest `f64`: equal
+/// distributions hash alike; a collision is resolved by comparing the values).
+fn dist_hash<S: Scalar>(mu: &[(usize, S)]) -> u64 {
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    for (s, p) in mu {
+        s.hash(&mut h);
+        p.as_f64().to_bits().hash(&mut h);
+    }
+    h.finish()
+}
+
+/// Most distribution entries kept for the repetition test of tight starts.
+const PERIOD_MEMORY: usize = 4_000_000;
+
+/// Most lengths checked from a tight start that no sufficient condition settles (the exact
+/// distributions' numbers grow with every step, and no number of steps can decide it).
+pub const TIGHT_STEPS: usize = 512;
+
+/// `E[ζ(s',π) | s] ≤ ζ(s,π)` at every state reachable from `s0` (`s0` included).
+fn supermartingale<S: Scalar>(
+    mdp: &TabularMdp<S>,
+    policy: &Policy<S>,
+    zeta_pi: &[S],
+    s0: usize,
+    tol: f64,
+) -> bool {
+    let (order, _, _) = super::bfs(mdp, policy, &[s0]);
+    order.into_iter().all(|s| {
+        let mut e = S::zero();
+        for a in policy.support(s) {
+            for (t, p) in mdp.transitions(s, a) {
+                e += &(policy.prob(s, a).clone() * p * zeta_pi[t].clone());
+            }
+        }
+        e.leq(&zeta_pi[s], tol).is_true()
+    })
+}
+
+/// Proposition 3 on every `s ∈ D` and every `T ≥ 1`, decided as the module documentation says;
+/// each start is checked one `T` at a time for at most
+/// `min(max_steps, work_budget / (|D| (|P| + |S|)))` steps.
 #[allow(clippy::too_many_arguments)]
 pub fn check_prop3<S: Scalar>(
     mdp: &TabularMdp<S>,
@@ -89,25 +213,33 @@ pub fn check_prop3<S: Scalar>(
     threshold: &S,
     d_states: &[usize],
     d_weights: &[(usize, u64)],
-    horizon: usize,
+    max_steps: usize,
     work_budget: usize,
     tol: f64,
 ) -> Prop3Verdict<S> {
     let n = mdp.n_states;
+    let per_step = d_states.len().max(1).saturating_mul(mdp.n_transitions() + n);
+    let step_cap = max_steps.min(work_budget / per_step.max(1)).max(1);
     let mut out = Prop3Verdict {
         checked: false,
-        horizon,
+        step_cap,
+        complete: false,
+        covered_length: Some(0),
+        longest_checked: 0,
         hypothesis: Tri::Unknown,
         mean_zeta_on_d: None,
         bound: Tri::Unknown,
+        undecided_reason: None,
         identity: Tri::Unknown,
         closed_variant: Tri::Unknown,
         max_delta_on_d: None,
         argmax_delta: None,
+        starts: Vec::new(),
         failures: Vec::new(),
         tightest: None,
     };
     if d_states.is_empty() {
+        out.undecided_reason = Some("D is empty".into());
         return out;
     }
     // The paper's hypothesis, with d the empirical distribution of first components.
@@ -121,13 +253,6 @@ pub fn check_prop3<S: Scalar>(
         out.hypothesis = mean.leq(threshold, tol);
         out.mean_zeta_on_d = Some(mean);
     }
-    let work = d_states
-        .len()
-        .saturating_mul(horizon.max(1))
-        .saturating_mul(mdp.n_transitions() + n);
-    if work > work_budget {
-        return out;
-    }
     out.checked = true;
     let delta = one_step_growth(mdp, policy, zeta_pi);
     let (mut best, mut arg) = (delta[d_states[0]].clone(), d_states[0]);
@@ -138,11 +263,50 @@ pub fn check_prop3<S: Scalar>(
         }
     }
     let one_minus_g = S::one() - mdp.gamma.clone();
+    let m_over = best.clone() / one_minus_g.clone(); // M/(1−γ)
+    let gamma_zero = mdp.gamma == S::zero();
     let in_d = |s: usize| d_states.binary_search(&s).is_ok();
     let (mut bound, mut identity, mut closed_v) = (Tri::True, Tri::True, Tri::True);
+    let mut covered = usize::MAX;
+    let (mut n_budget, mut n_tight) = (0usize, 0usize);
     for &s0 in d_states {
+        let limit = zeta_pi[s0].clone() + m_over.clone(); // L
+        // The sign of L: strict (> 0), violated (< 0) or tight (0, or within the tolerance).
+        let strict = limit.leq(&S::zero(), tol).is_false();
+        let violated = S::zero().leq(&limit, tol).is_false();
+        // b_T ≤ γ^T · upper. (A start with L < 0 fails at some T, since b_T → 0 > L: the
+        // one-by-one check finds the first.)
+        let upper = reachable_max(mdp, policy, zeta_pi, s0) + m_over.clone();
+        let non_positive = upper.leq(&S::zero(), tol).is_true() && !violated;
         // μ_t as a sparse distribution (state, probability).
         let mut mu: Vec<(usize, S)> = vec![(s0, S::one())];
+        let mut seen: HashMap<u64, Vec<(usize, Vec<(usize, S)>)>> = HashMap::new();
+        let mut kept = 0usize;
+        let tight = !strict && !violated && !non_positive && !gamma_zero;
+        if tight && supermartingale(mdp, policy, zeta_pi, s0, tol) {
+            // E ζ_T ≤ ζ₀ = −M/(1−γ) for every T, i.e. b_T ≤ 0 = L: nothing to propagate.
+            bound = bound.and(Tri::True);
+            if out.starts.len() < 1000 {
+                out.starts.push(Prop3Start {
+                    state: s0,
+                    limit_margin: limit,
+                    all_t: Tri::True,
+                    settled: Settled::Supermartingale,
+                    steps: 0,
+                });
+            }
+            continue;
+        }
+        let track_period = tight;
+        let cap = if tight {
+            step_cap.min(TIGHT_STEPS)
+        } else {
+            step_cap
+        };
+        if track_period {
+            seen.entry(dist_hash(&mu)).or_default().push((0, mu.clone()));
+            kept += 1;
+        }
         let mut e_prev = zeta_pi[s0].clone(); // E ζ_0
         let mut lhs = S::zero();
         let mut ident = S::zero(); // Σ_{t<T} γ^t E δ(s_t)
@@ -151,7 +315,10 @@ pub fn check_prop3<S: Scalar>(
         let mut escape: Option<usize> = None;
         let mut dense = vec![S::zero(); n];
         let mut touched: Vec<usize> = Vec::new();
-        for t in 0..horizon {
+        let mut start_ok = Tri::True;
+        let mut settled = Settled::Budget;
+        let mut steps = 0usize;
+        for t in 0..cap {
             // T = t + 1.
             let mut e_delta = S::zero();
             for (s, p) in &mu {
@@ -180,6 +347,9 @@ pub fn check_prop3<S: Scalar>(
             touched.sort_unstable();
             for &u in &touched {
                 let p = std::mem::replace(&mut dense[u], S::zero());
+                if p == S::zero() {
+                    continue;
+                }
                 e_next += &(p.clone() * zeta_pi[u].clone());
                 next.push((u, p));
             }
@@ -188,11 +358,11 @@ pub fn check_prop3<S: Scalar>(
             lhs = lhs + g1.clone() * e_next.clone() - gt.clone() * e_prev.clone();
             ident = ident + gt.clone() * e_delta;
             let big_t = t + 1;
+            steps = big_t;
             let rhs = (S::one() - g1.clone()) / one_minus_g.clone() * best.clone();
             let vb = lhs.leq(&rhs, tol);
-            let vi = lhs.identity_eq(&ident, tol);
-            identity = identity.and(vi);
-            bound = bound.and(vb);
+            identity = identity.and(lhs.identity_eq(&ident, tol));
+            start_ok = start_ok.and(vb);
             if closed {
                 closed_v = closed_v.and(vb);
             }
@@ -204,9 +374,6 @@ pub fn check_prop3<S: Scalar>(
                 closed,
                 escape,
             };
-            if vb != Tri::True && out.failures.len() < 50 {
-                out.failures.push(point());
-            }
             let margin = rhs.clone() - lhs.clone();
             if out
                 .tightest
@@ -215,10 +382,89 @@ pub fn check_prop3<S: Scalar>(
             {
                 out.tightest = Some(point());
             }
+            if vb.is_false() {
+                if out.failures.len() < 50 {
+                    out.failures.push(point());
+                }
+                settled = Settled::Counterexample;
+                break;
+            }
             mu = next;
             e_prev = e_next;
             gt = g1;
+            // Every later T is settled?
+            if gamma_zero {
+                settled = Settled::GammaZero;
+                break;
+            }
+            if non_positive {
+                settled = Settled::NonPositive;
+                break;
+            }
+            if strict && (gt.clone() * upper.clone()).leq(&limit, tol).is_true() {
+                settled = Settled::Margin;
+                break;
+            }
+            if track_period && kept + mu.len() <= PERIOD_MEMORY {
+                let bucket = seen.entry(dist_hash(&mu)).or_default();
+                if bucket.iter().any(|(_, old)| *old == mu) {
+                    settled = Settled::Periodic;
+                    break;
+                }
+                kept += mu.len();
+                bucket.push((big_t, mu.clone()));
+            }
         }
+        if settled == Settled::Budget && track_period {
+            settled = Settled::Tight;
+        }
+        let all_t = match settled {
+            Settled::Counterexample => Tri::False,
+            Settled::Budget | Settled::Tight => Tri::Unknown,
+            _ => start_ok,
+        };
+        match settled {
+            Settled::Budget => {
+                n_budget += 1;
+                covered = covered.min(steps);
+            }
+            Settled::Tight => {
+                n_tight += 1;
+                covered = covered.min(steps);
+            }
+            _ => {}
+        }
+        out.longest_checked = out.longest_checked.max(steps);
+        bound = bound.and(all_t);
+        if out.starts.len() < 1000 {
+            out.starts.push(Prop3Start {
+                state: s0,
+                limit_margin: limit,
+                all_t,
+                settled,
+                steps,
+            });
+        }
+    }
+    out.complete = n_budget == 0 && n_tight == 0;
+    out.covered_length = (covered != usize::MAX).then_some(covered);
+    if bound == Tri::Unknown {
+        let mut why = Vec::new();
+        if n_budget > 0 {
+            why.push(format!(
+                "{n_budget} start(s) reached the step cap ({step_cap}) undecided: T ≤ {covered} covered"
+            ));
+        }
+        if n_tight > 0 {
+            why.push(format!(
+                "{n_tight} start(s) have a tight limit (ζ₀ + max_D δ/(1−γ) = 0{}) and a state distribution that did not repeat within {covered} steps",
+                if S::EXACT { "" } else { " within the tolerance" }
+            ));
+        }
+        if why.is_empty() {
+            why.push("a comparison within the f64 tolerance".into());
+        }
+        out.undecided_reason = Some(why.join("; "));
     }
     out.bound = bound;
     out.identity = identity;
