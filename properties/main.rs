@@ -5,12 +5,13 @@
 //!
 //! Case counts are bounded for CI (`PROPTEST_CASES` raises them); failing cases are persisted to
 //! `properties/regressions/<suite>.txt`. The counterexamples in `fixtures/counterexamples/` were
-//! found and shrunk by the searches in `thm1`, `prop3`, `prop1`, `prop2` and `thm2`; regenerate them with
+//! found and shrunk by the searches in `thm1`, `prop3`, `prop1`, `prop2`, `thm2` and `lemmas`; regenerate them with
 //! `cargo test --test properties -- --ignored regenerate`.
 
 mod estimation;
 mod r#gen; // `gen` is reserved in edition 2024: the module is `r#gen`, the file `gen.rs`
 mod invariance;
+mod lemmas;
 mod lemma2;
 mod lp;
 mod lyapunov;

@@ -569,6 +569,23 @@ enum ExperimentCommand {
         #[arg(long, value_enum, default_value = "md")]
         format: Format,
     },
+    /// Lemma 1, Lemma 3, Corollary 1, Lemma 4 and Lemma 5 (App. A.2), decided on random problems
+    /// (theory/lemma1.md, lemma3.md, lemma4.md, lemma5.md); Lemma 1's probability exactly and
+    /// over fresh datasets. Exit 1 if some claim as printed is refuted, 0 otherwise, 2 on bad
+    /// input.
+    Lemmas {
+        #[arg(long)]
+        instances: Option<usize>,
+        #[arg(long)]
+        seed: Option<u64>,
+        /// A JSON file with the configuration (`LemmasConfig`; missing fields default).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        #[arg(long)]
+        print_config: bool,
+        #[arg(long, value_enum, default_value = "md")]
+        format: Format,
+    },
     /// The Figure-1 story over a grid of β̂ and β: where LUC's policy is reliable and the
     /// baseline's is not. Prints the table and writes `sweep.md`, `sweep.json` and `sweep.svg`.
     BetaSweep {
@@ -1355,6 +1372,34 @@ fn experiment_command(c: ExperimentCommand) -> anyhow::Result<u8> {
             // RHS = 0 < LHS refutes Eq. 12 whatever the O(·) constant.
             let refuted = report.rows.iter().any(|r| r.rhs_zero_lhs_positive > 0);
             Ok(if refuted { 1 } else { 0 })
+        }
+        ExperimentCommand::Lemmas {
+            instances,
+            seed,
+            config,
+            print_config,
+            format,
+        } => {
+            use luc::experiment::lemmas::{self, LemmasConfig};
+            let mut cfg: LemmasConfig = read_config(config.as_deref())?;
+            if let Some(n) = instances {
+                cfg.instances = n;
+            }
+            if let Some(s) = seed {
+                cfg.seed = s;
+            }
+            if print_config {
+                println!("{}", serde_json::to_string_pretty(&cfg)?);
+                return Ok(0);
+            }
+            let report = lemmas::run(&cfg)?;
+            // One write of the whole report.
+            let text = match format {
+                Format::Md => lemmas::markdown(&report),
+                Format::Json => serde_json::to_string_pretty(&report)? + "\n",
+            };
+            print!("{text}");
+            Ok(if lemmas::refuted(&report) { 1 } else { 0 })
         }
         ExperimentCommand::BetaSweep {
             fixture,

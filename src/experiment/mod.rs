@@ -1,8 +1,12 @@
 //! Experiments that decide the paper's claims about the *method* on many instances.
 //!
 //! * [`prop2`]: does the LUC value estimation induce a Lyapunov policy (Proposition 2)?
+//! * [`thm2`]: Theorem 2's bound (Eq. 12), measured.
+//! * [`lemmas`]: Lemma 1, Lemma 3, Corollary 1, Lemma 4 and Lemma 5 of App. A.2, decided per
+//!   instance (Lemma 1: its probability, exactly and over fresh datasets).
 
 pub mod beta_sweep;
+pub mod lemmas;
 pub mod prop2;
 pub mod thm2;
 
@@ -146,29 +150,14 @@ impl RandomProblem {
         };
         // D: behaviour rollouts of a few steps from random start states.
         let target = (self.samples_per_state * n).max(1);
-        let mut dataset = Vec::with_capacity(target);
-        let len = self.episode_length.max(1);
-        while dataset.len() < target {
-            let mut s = rng.random_range(0..n);
-            for _ in 0..len {
-                if dataset.len() >= target {
-                    break;
-                }
-                let a = sample_from(&mut rng, &behaviour.probs[s * m..(s + 1) * m]);
-                let t = {
-                    let tr = mdp.transitions(s, a);
-                    let w: Vec<f64> = tr.iter().map(|e| e.1).collect();
-                    tr[sample_from(&mut rng, &w)].0
-                };
-                dataset.push(Sample {
-                    s,
-                    a,
-                    r: reward[s * m + a],
-                    next: t,
-                });
-                s = t;
-            }
-        }
+        let dataset = rollouts(
+            &mdp,
+            &reward,
+            &behaviour,
+            target,
+            self.episode_length,
+            &mut rng,
+        );
         Problem {
             mdp,
             reward,
@@ -176,6 +165,44 @@ impl RandomProblem {
             dataset,
         }
     }
+}
+
+/// A dataset of `target` tuples: behaviour rollouts of `episode_length` steps (at least 1) from
+/// uniformly random start states, drawn from `rng` (the dataset of [`RandomProblem::draw`], and the
+/// fresh datasets of the Lemma 1 measurement).
+pub(crate) fn rollouts(
+    mdp: &TabularMdp<f64>,
+    reward: &[f64],
+    behaviour: &Policy<f64>,
+    target: usize,
+    episode_length: usize,
+    rng: &mut ChaCha8Rng,
+) -> Vec<Sample<f64>> {
+    let (n, m) = (mdp.n_states, mdp.n_actions);
+    let mut dataset = Vec::with_capacity(target);
+    let len = episode_length.max(1);
+    while dataset.len() < target {
+        let mut s = rng.random_range(0..n);
+        for _ in 0..len {
+            if dataset.len() >= target {
+                break;
+            }
+            let a = sample_from(rng, &behaviour.probs[s * m..(s + 1) * m]);
+            let t = {
+                let tr = mdp.transitions(s, a);
+                let w: Vec<f64> = tr.iter().map(|e| e.1).collect();
+                tr[sample_from(rng, &w)].0
+            };
+            dataset.push(Sample {
+                s,
+                a,
+                r: reward[s * m + a],
+                next: t,
+            });
+            s = t;
+        }
+    }
+    dataset
 }
 
 fn sample_from(rng: &mut ChaCha8Rng, w: &[f64]) -> usize {
