@@ -149,7 +149,13 @@ fn lemma5_refutes(inst: &Instance<Rational>) -> bool {
 
 /// `E[d(s_T,a_T)]/d(s₀,a₀)` under the deterministic σ by enumerating every trajectory of `T`
 /// transitions (exact).
-fn brute_ratio(inst: &Instance<Rational>, d: &[Rational], sigma: &[usize], start: usize, t: usize) -> Rational {
+fn brute_ratio(
+    inst: &Instance<Rational>,
+    d: &[Rational],
+    sigma: &[usize],
+    start: usize,
+    t: usize,
+) -> Rational {
     let m = inst.mdp.n_actions;
     let mut total = Rational::zero();
     let mut stack = vec![(start, Rational::from_u64(1), 0usize)];
@@ -165,11 +171,7 @@ fn brute_ratio(inst: &Instance<Rational>, d: &[Rational], sigma: &[usize], start
     total / d[start].clone()
 }
 
-fn search(
-    shape: Shape,
-    what: &str,
-    refutes: fn(&Instance<Rational>) -> bool,
-) -> g::Found {
+fn search(shape: Shape, what: &str, refutes: fn(&Instance<Rational>) -> bool) -> g::Found {
     let f = g::search(g::instances(shape), BUDGET, g::SEARCH_SEED, refutes)
         .unwrap_or_else(|| panic!("no counterexample to {what} in {BUDGET} cases"));
     eprintln!(

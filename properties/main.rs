@@ -11,8 +11,8 @@
 mod estimation;
 mod r#gen; // `gen` is reserved in edition 2024: the module is `r#gen`, the file `gen.rs`
 mod invariance;
-mod lemmas;
 mod lemma2;
+mod lemmas;
 mod lp;
 mod lyapunov;
 mod prop1;

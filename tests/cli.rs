@@ -905,3 +905,42 @@ fn dataset_collect_random_then_info() {
     };
     assert!(stderr(&o).contains(want), "{}", stderr(&o));
 }
+
+/// `luc experiment lemmas`: the JSON has one entry per claim with `holds`, `counterexamples` and the
+/// first shrunk counterexample (a `luc-mdp/1` instance); the exit code is 1 exactly when some claim
+/// as printed is refuted; bad input exits 2.
+#[test]
+fn experiment_lemmas() {
+    let o = luc(&[
+        "experiment",
+        "lemmas",
+        "--instances",
+        "8",
+        "--format",
+        "json",
+    ]);
+    assert!(matches!(o.status.code(), Some(0 | 1)), "{}", stderr(&o));
+    let rep = json_of(&o);
+    let claims = rep["claims"].as_object().unwrap();
+    let mut refuted = false;
+    for name in ["lemma1", "lemma3", "cor1", "lemma4", "lemma5"] {
+        let c = &claims[name];
+        let n = c["counterexamples"].as_u64().unwrap();
+        assert!(c["holds"].is_null() || c["holds"].is_boolean(), "{name}");
+        assert_eq!(c["holds"] == Value::Bool(false), n > 0, "{name}");
+        assert_eq!(c["first_counterexample"].is_null(), n == 0, "{name}");
+        if n > 0 {
+            let inst = &c["first_counterexample"]["instance"];
+            assert_eq!(inst["format"], "luc-mdp/1", "{name}");
+        }
+        refuted |= n > 0;
+    }
+    assert_eq!(o.status.code(), Some(if refuted { 1 } else { 0 }));
+    let o = luc(&["experiment", "lemmas", "--instances", "2"]);
+    assert!(stdout(&o).contains("| lemma5 |"), "{}", stdout(&o));
+    let o = luc(&["experiment", "lemmas", "--print-config"]);
+    expect_code(&o, 0, "lemmas --print-config");
+    assert!(stdout(&o).contains("\"instances\": 200"), "{}", stdout(&o));
+    let o = luc(&["experiment", "lemmas", "--instances", "0"]);
+    expect_code(&o, 2, "lemmas --instances 0");
+}

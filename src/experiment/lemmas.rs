@@ -524,17 +524,15 @@ pub fn lemma4<S: Scalar>(
         .collect();
     let errs: Vec<S> = (0..k).map(|t| d_norm(d, &fs[t + 1], &backups[t])).collect();
     let exact_step: Vec<bool> = (0..k).map(|t| fs[t + 1] == backups[t]).collect();
-    let eps_max = errs
-        .iter()
-        .fold(S::zero(), |a, b| S::max_of(a, b.clone()));
+    let eps_max = errs.iter().fold(S::zero(), |a, b| S::max_of(a, b.clone()));
     let lhs = d_norm(d, &fs[k], f_star);
-    let delta0 = fs[0]
-        .iter()
-        .zip(f_star)
-        .fold(S::zero(), |a, (x, y)| S::max_of(a, (x.clone() - y.clone()).abs()));
+    let delta0 = fs[0].iter().zip(f_star).fold(S::zero(), |a, (x, y)| {
+        S::max_of(a, (x.clone() - y.clone()).abs())
+    });
     let delta0_d = d_norm(d, &fs[0], f_star);
     let one = S::one();
-    let r_of = |sigma: Vec<usize>| inverse_recoverability(rows, &sigma, d, m, &one, true, max_horizon).0;
+    let r_of =
+        |sigma: Vec<usize>| inverse_recoverability(rows, &sigma, d, m, &one, true, max_horizon).0;
     let r_pi0 = r_of(greedy(&fs[0], m));
     let mut r_sum = Bound::exact(S::zero());
     for t in 1..=k {
@@ -755,12 +753,7 @@ pub fn lemma1_probability<S: Scalar>(
     let (mut lo, mut unk) = (0.0, 0.0);
     let mut counts = vec![0u64; k];
     // Enumerate compositions of n into k parts (last part takes the rest).
-    fn rec<S: Scalar>(
-        i: usize,
-        left: u64,
-        counts: &mut Vec<u64>,
-        visit: &mut dyn FnMut(&[u64]),
-    ) {
+    fn rec<S: Scalar>(i: usize, left: u64, counts: &mut Vec<u64>, visit: &mut dyn FnMut(&[u64])) {
         if i + 1 == counts.len() {
             counts[i] = left;
             visit(counts);
@@ -896,15 +889,19 @@ pub struct LemmasConfig {
     pub horizons: Vec<usize>,
     /// The `k` of Lemma 4 (exact iterates) and Lemma 5. Default `[1, 10, 100]`.
     pub iterations: Vec<usize>,
-    /// The `k` of Lemma 4's approximate-iterate reading (one error table per step). Default
-    /// `[1, 2, 5]`.
+    /// The `k` of Lemma 4's approximate-iterate reading (`f₀ = f*`, one error table per step).
+    /// Default `[1, 2, 5]`.
     pub approximate_iterations: Vec<usize>,
     /// Random `f` tables have entries `j/4`, `0 ≤ j ≤ 4·f_max`. Default 10 (`R_max/(1−γ)` of the
     /// default problems).
     pub f_max: f64,
-    /// Lemma 4's approximate reading: each entry of an error table is nonzero with probability 1/2,
-    /// uniform in `±{1/4, 1/2, 3/4, 1}·error_scale`. Default 1.
+    /// Lemma 4's approximate reading: each entry of an error table at a pair *without data* is
+    /// nonzero with probability 1/2, uniform in `±{1/4, 1/2, 3/4, 1}·error_scale` (errors at data
+    /// pairs only enlarge the d-weighted `ε_max`; these are the ones it cannot see). Default 1.
     pub error_scale: f64,
+    /// The discounts Lemma 1 is checked at, on the stochastic problems (the same MDP and data
+    /// for each). Default `[0.9, 0.99]`.
+    pub lemma1_gammas: Vec<f64>,
     /// Lemma 1's δ. Default 0.1.
     pub delta: f64,
     /// Lemma 1: fresh datasets per stochastic problem. Default 100.
@@ -933,6 +930,7 @@ impl Default for LemmasConfig {
             approximate_iterations: vec![1, 2, 5],
             f_max: 10.0,
             error_scale: 1.0,
+            lemma1_gammas: vec![0.9, 0.99],
             delta: 0.1,
             resamples: 100,
             confidence: 0.95,
@@ -954,20 +952,35 @@ pub enum Kernel {
     Empirical,
 }
 
+/// How the value tables of Lemma 3 and Corollary 1 are drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Hash)]
+#[serde(rename_all = "snake_case")]
+pub enum Draw {
+    /// Every entry independent.
+    Independent,
+    /// `f₁ = f₂` (Corollary 1: `f₁ = f*`) at the pairs with data, independent elsewhere: the
+    /// functions `‖·‖_d` cannot tell apart.
+    AgreeOnData,
+}
+
 /// One case of a claim: what is checked on a problem.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 #[serde(tag = "claim", rename_all = "snake_case")]
 pub enum CaseKind {
+    /// On the stochastic problem with discount `gamma`.
     Lemma1 {
         reading: Lemma1Reading,
+        gamma: f64,
     },
     Lemma3 {
         kernel: Kernel,
         t: usize,
+        draw: Draw,
     },
     Cor1 {
         kernel: Kernel,
         t: usize,
+        draw: Draw,
     },
     /// `approximate`: `f_{t+1} = T f_t + e_{t+1}`; otherwise exact iterates.
     Lemma4 {
@@ -1006,24 +1019,44 @@ fn verdicts(kind: &CaseKind, c: &Case, cfg: &LemmasConfig) -> Result<Vec<Tri>> {
         Kernel::Empirical => thm2::empirical_rows::<f64>(&model),
     };
     Ok(match kind {
-        CaseKind::Lemma1 { reading } => {
+        CaseKind::Lemma1 { reading, .. } => {
             let q = optimal_q(&thm2::true_rows(&c.mdp), &reward, &g, n, m)?;
             let f = reading.f(&q, &g);
             let pairs = lemma1_instance(&c.mdp, &c.data, &f, cfg.delta, cfg.max_count, tol)?;
-            let v = pairs
-                .iter()
-                .fold(Tri::True, |acc, p| acc.and(p.verdict));
+            let v = pairs.iter().fold(Tri::True, |acc, p| acc.and(p.verdict));
             vec![v]
         }
-        CaseKind::Lemma3 { kernel, t } => {
+        CaseKind::Lemma3 { kernel, t, .. } => {
             let r = rows(kernel);
-            let x = lemma3(&r, &reward, &g, &d, &c.tables[0], &c.tables[1], m, *t, cfg.max_horizon, tol);
+            let x = lemma3(
+                &r,
+                &reward,
+                &g,
+                &d,
+                &c.tables[0],
+                &c.tables[1],
+                m,
+                *t,
+                cfg.max_horizon,
+                tol,
+            );
             vec![x.printed, x.repaired]
         }
-        CaseKind::Cor1 { kernel, t } => {
+        CaseKind::Cor1 { kernel, t, .. } => {
             let r = rows(kernel);
             let fs = optimal_q(&r, &reward, &g, n, m)?;
-            let x = corollary1(&r, &reward, &g, &d, &c.tables[0], &fs, m, *t, cfg.max_horizon, tol);
+            let x = corollary1(
+                &r,
+                &reward,
+                &g,
+                &d,
+                &c.tables[0],
+                &fs,
+                m,
+                *t,
+                cfg.max_horizon,
+                tol,
+            );
             vec![x.printed, x.repaired]
         }
         CaseKind::Lemma4 {
@@ -1051,14 +1084,18 @@ fn verdicts(kind: &CaseKind, c: &Case, cfg: &LemmasConfig) -> Result<Vec<Tri>> {
 /// The readings a [`CaseKind`]'s verdicts are for.
 pub fn reading_names(kind: &CaseKind) -> &'static [&'static str] {
     match kind {
-        CaseKind::Lemma1 { reading } => match reading {
+        CaseKind::Lemma1 { reading, .. } => match reading {
             Lemma1Reading::QStar => &["printed_q_star"],
             Lemma1Reading::Normalised => &["normalised"],
         },
         CaseKind::Lemma3 { .. } | CaseKind::Cor1 { .. } => &["printed", "repaired"],
         CaseKind::Lemma4 { approximate, .. } => {
             if *approximate {
-                &["approximate", "approximate_delta0_d", "approximate_repaired"]
+                &[
+                    "approximate",
+                    "approximate_delta0_d",
+                    "approximate_repaired",
+                ]
             } else {
                 &["printed", "delta0_d", "repaired"]
             }
@@ -1106,6 +1143,17 @@ fn problem(cfg: &LemmasConfig, seed: u64, deterministic: bool) -> Problem {
     .draw(seed)
 }
 
+/// The stochastic problem of `seed` with discount `gamma` (the same MDP and data for every γ: the
+/// generator's draws do not depend on γ).
+fn lemma1_problem(cfg: &LemmasConfig, seed: u64, gamma: f64) -> Problem {
+    RandomProblem {
+        deterministic: false,
+        gamma,
+        ..cfg.problem.clone()
+    }
+    .draw(seed)
+}
+
 /// Every case checked on one problem, with its tables (drawn from a generator seeded by the
 /// problem's seed and dynamics, after the problem).
 fn cases(cfg: &LemmasConfig, seed: u64, deterministic: bool) -> (Problem, Vec<(CaseKind, Case)>) {
@@ -1121,17 +1169,49 @@ fn cases(cfg: &LemmasConfig, seed: u64, deterministic: bool) -> (Problem, Vec<(C
     };
     let mut out = Vec::new();
     if !deterministic {
-        for reading in Lemma1Reading::ALL {
-            out.push((CaseKind::Lemma1 { reading }, base(vec![])));
+        for &gamma in &cfg.lemma1_gammas {
+            let q = lemma1_problem(cfg, seed, gamma);
+            for reading in Lemma1Reading::ALL {
+                out.push((
+                    CaseKind::Lemma1 { reading, gamma },
+                    Case {
+                        mdp: q.mdp.clone(),
+                        data: q.dataset.clone(),
+                        tables: vec![],
+                    },
+                ));
+            }
         }
     }
+    let model = EmpiricalModel::new(p.mdp.n_states, p.mdp.n_actions, &p.dataset);
+    let on_data = |k: usize| model.count[k] > 0;
     for kernel in [Kernel::True, Kernel::Empirical] {
+        let rows = match kernel {
+            Kernel::True => thm2::true_rows(&p.mdp),
+            Kernel::Empirical => thm2::empirical_rows::<f64>(&model),
+        };
+        let f_star = optimal_q(
+            &rows,
+            &p.reward,
+            &p.mdp.gamma,
+            p.mdp.n_states,
+            p.mdp.n_actions,
+        )
+        .unwrap_or_else(|_| vec![0.0; np]);
         for &t in &cfg.horizons {
-            let f1 = draw_table(&mut rng, np, cfg.f_max);
-            let f2 = draw_table(&mut rng, np, cfg.f_max);
-            out.push((CaseKind::Lemma3 { kernel, t }, base(vec![f1, f2])));
-            let f1 = draw_table(&mut rng, np, cfg.f_max);
-            out.push((CaseKind::Cor1 { kernel, t }, base(vec![f1])));
+            for draw in [Draw::Independent, Draw::AgreeOnData] {
+                let mut f1 = draw_table(&mut rng, np, cfg.f_max);
+                let f2 = draw_table(&mut rng, np, cfg.f_max);
+                let mut g1 = draw_table(&mut rng, np, cfg.f_max);
+                if draw == Draw::AgreeOnData {
+                    for k in (0..np).filter(|&k| on_data(k)) {
+                        f1[k] = f2[k];
+                        g1[k] = f_star[k];
+                    }
+                }
+                out.push((CaseKind::Lemma3 { kernel, t, draw }, base(vec![f1, f2])));
+                out.push((CaseKind::Cor1 { kernel, t, draw }, base(vec![g1])));
+            }
         }
         for &k in &cfg.iterations {
             let f0 = draw_table(&mut rng, np, cfg.f_max);
@@ -1145,9 +1225,14 @@ fn cases(cfg: &LemmasConfig, seed: u64, deterministic: bool) -> (Problem, Vec<(C
             ));
         }
         for &k in &cfg.approximate_iterations {
-            let mut tables = vec![draw_table(&mut rng, np, cfg.f_max)];
+            // f₀ = f*: Δ₀ = 0, so the whole error is the e's.
+            let mut tables = vec![f_star.clone()];
             for _ in 0..k {
-                tables.push(draw_errors(&mut rng, np, cfg.error_scale));
+                let mut e = draw_errors(&mut rng, np, cfg.error_scale);
+                for k in (0..np).filter(|&k| on_data(k)) {
+                    e[k] = 0.0;
+                }
+                tables.push(e);
             }
             out.push((
                 CaseKind::Lemma4 {
@@ -1179,10 +1264,21 @@ pub struct Resampled {
     pub pair_absent: u64,
 }
 
-fn resample(cfg: &LemmasConfig, p: &Problem, seed: u64, reading: Lemma1Reading) -> Result<Resampled> {
+fn resample(
+    cfg: &LemmasConfig,
+    p: &Problem,
+    seed: u64,
+    reading: Lemma1Reading,
+) -> Result<Resampled> {
     let (n, m) = (p.mdp.n_states, p.mdp.n_actions);
     let model = EmpiricalModel::new(n, m, &p.dataset);
-    let k = (0..n * m).fold(0, |b, k| if model.count[k] > model.count[b] { k } else { b });
+    let k = (0..n * m).fold(0, |b, k| {
+        if model.count[k] > model.count[b] {
+            k
+        } else {
+            b
+        }
+    });
     let q = optimal_q(&thm2::true_rows(&p.mdp), &p.reward, &p.mdp.gamma, n, m)?;
     let v = max_values(&reading.f(&q, &p.mdp.gamma), m);
     let bound = lemma1_bound(p.mdp.gamma, r_max(&p.reward), n, m, cfg.delta);
@@ -1194,7 +1290,14 @@ fn resample(cfg: &LemmasConfig, p: &Problem, seed: u64, reading: Lemma1Reading) 
         let mut rng = ChaCha8Rng::seed_from_u64(
             seed.wrapping_mul(0xd129_0b6d_1a4f_5c33) ^ j.wrapping_mul(0x2545_f491_4f6c_dd1d),
         );
-        let data = rollouts(&p.mdp, &p.reward, &p.behaviour, target, cfg.problem.episode_length, &mut rng);
+        let data = rollouts(
+            &p.mdp,
+            &p.reward,
+            &p.behaviour,
+            target,
+            cfg.problem.episode_length,
+            &mut rng,
+        );
         let fresh = EmpiricalModel::new(n, m, &data);
         out.trials += 1;
         let c = fresh.count[k];
@@ -1229,6 +1332,7 @@ pub struct ReadingCounts {
 #[derive(Clone, Debug, Serialize)]
 pub struct Lemma1Measured {
     pub reading: String,
+    pub gamma: f64,
     pub problems: usize,
     pub totals: Resampled,
     /// Clopper–Pearson interval of the pooled frequency (trials are independent given the problems;
@@ -1271,7 +1375,7 @@ pub struct LemmasReport {
 struct ProblemRun {
     seed: u64,
     outcomes: Vec<(CaseKind, bool, Vec<Tri>)>,
-    resampled: Vec<(Lemma1Reading, Resampled)>,
+    resampled: Vec<(Lemma1Reading, f64, Resampled)>,
 }
 
 fn run_problem(cfg: &LemmasConfig, seed: u64) -> Result<ProblemRun> {
@@ -1284,8 +1388,12 @@ fn run_problem(cfg: &LemmasConfig, seed: u64) -> Result<ProblemRun> {
             outcomes.push((kind, deterministic, v));
         }
         if !deterministic && cfg.resamples > 0 {
-            for r in Lemma1Reading::ALL {
-                resampled.push((r, resample(cfg, &p, seed, r)?));
+            let _ = &p;
+            for &gamma in &cfg.lemma1_gammas {
+                let q = lemma1_problem(cfg, seed, gamma);
+                for r in Lemma1Reading::ALL {
+                    resampled.push((r, gamma, resample(cfg, &q, seed, r)?));
+                }
             }
         }
     }
@@ -1315,7 +1423,11 @@ fn restrict_case(c: &Case) -> Case {
     let tables = c
         .tables
         .iter()
-        .map(|t| kept.iter().flat_map(|&s| t[s * m..(s + 1) * m].to_vec()).collect())
+        .map(|t| {
+            kept.iter()
+                .flat_map(|&s| t[s * m..(s + 1) * m].to_vec())
+                .collect()
+        })
         .collect();
     Case { mdp, data, tables }
 }
@@ -1379,7 +1491,11 @@ pub fn case_json(kind: &CaseKind, seed: u64, deterministic: bool, c: &Case) -> s
         description: format!(
             "{} counterexample from `luc experiment lemmas`, problem seed {seed} ({}), shrunk",
             claim_of(kind),
-            if deterministic { "deterministic" } else { "stochastic" }
+            if deterministic {
+                "deterministic"
+            } else {
+                "stochastic"
+            }
         ),
         mdp: c.mdp.clone(),
         dataset: c.data.clone(),
@@ -1407,8 +1523,14 @@ pub fn case_json(kind: &CaseKind, seed: u64, deterministic: bool, c: &Case) -> s
 
 fn validate(cfg: &LemmasConfig) -> Result<()> {
     super::check_run(cfg.instances, cfg.tolerance)?;
+    if cfg.lemma1_gammas.iter().any(|g| !(0.0..1.0).contains(g)) {
+        return Err(Error::Usage("lemma1_gammas: each must be in [0, 1)".into()));
+    }
     if !(cfg.delta > 0.0 && cfg.delta < 1.0) {
-        return Err(Error::Usage(format!("delta: {} is not in (0, 1)", cfg.delta)));
+        return Err(Error::Usage(format!(
+            "delta: {} is not in (0, 1)",
+            cfg.delta
+        )));
     }
     if !(0.0..1.0).contains(&cfg.problem.gamma) {
         return Err(Error::Usage(format!(
@@ -1423,7 +1545,9 @@ fn validate(cfg: &LemmasConfig) -> Result<()> {
         ));
     }
     if !(cfg.f_max.is_finite() && cfg.f_max >= 0.0 && cfg.error_scale.is_finite()) {
-        return Err(Error::Usage("f_max / error_scale: must be finite, f_max ≥ 0".into()));
+        return Err(Error::Usage(
+            "f_max / error_scale: must be finite, f_max ≥ 0".into(),
+        ));
     }
     // The interval's own validation of the confidence.
     stats::clopper_pearson(0, 1, cfg.confidence)?;
@@ -1435,7 +1559,7 @@ fn note(claim: &str) -> &'static str {
         "lemma1" => {
             "as printed f is unrestricted; checked for f = Q* (no (1−γ) factor), exactly in the \
              fixed-design reading (N(s,a) = n given, successors i.i.d.), at every pair of D of the \
-             stochastic problems; `normalised` is f = (1−γ)Q*, ‖f‖∞ ≤ R_max (a theorem there: \
+             stochastic problems, at each γ of lemma1_gammas; `normalised` is f = (1−γ)Q*, ‖f‖∞ ≤ R_max (a theorem there: \
              Weissman et al.'s L1 bound with a union bound); `measured` is over fresh datasets"
         }
         "lemma3" => {
@@ -1503,7 +1627,11 @@ pub fn run(cfg: &LemmasConfig) -> Result<LemmasReport> {
                                     .find(|(k, _)| k == kind)
                                     .map(|x| x.1)
                                     .expect("the case is redrawn");
-                                let c = if cfg.shrink { shrink(kind, &c, i, cfg) } else { c };
+                                let c = if cfg.shrink {
+                                    shrink(kind, &c, i, cfg)
+                                } else {
+                                    c
+                                };
                                 row.first_counterexample = Some(case_json(kind, r.seed, *det, &c));
                             }
                         }
@@ -1523,14 +1651,18 @@ pub fn run(cfg: &LemmasConfig) -> Result<LemmasReport> {
         };
         let measured = if claim == "lemma1" && cfg.resamples > 0 {
             let mut out = Vec::new();
-            for reading in Lemma1Reading::ALL {
+            for (gamma, reading) in cfg
+                .lemma1_gammas
+                .iter()
+                .flat_map(|&g| Lemma1Reading::ALL.map(|r| (g, r)))
+            {
                 let per: Vec<(u64, &Resampled)> = runs
                     .iter()
                     .flat_map(|r| {
                         r.resampled
                             .iter()
-                            .filter(move |x| x.0 == reading)
-                            .map(move |x| (r.seed, &x.1))
+                            .filter(move |x| x.0 == reading && x.1 == gamma)
+                            .map(move |x| (r.seed, &x.2))
                     })
                     .collect();
                 let mut totals = Resampled::default();
@@ -1541,7 +1673,8 @@ pub fn run(cfg: &LemmasConfig) -> Result<LemmasReport> {
                     totals.holds += x.holds;
                     totals.undecided += x.undecided;
                     totals.pair_absent += x.pair_absent;
-                    let ci = stats::clopper_pearson(x.holds + x.undecided, x.trials, cfg.confidence)?;
+                    let ci =
+                        stats::clopper_pearson(x.holds + x.undecided, x.trials, cfg.confidence)?;
                     if ci.hi < 1.0 - cfg.delta {
                         below += 1;
                     }
@@ -1552,6 +1685,7 @@ pub fn run(cfg: &LemmasConfig) -> Result<LemmasReport> {
                 }
                 out.push(Lemma1Measured {
                     reading: reading.name().into(),
+                    gamma,
                     problems: per.len(),
                     pooled: stats::clopper_pearson(totals.holds, totals.trials, cfg.confidence)?,
                     totals,
@@ -1593,7 +1727,12 @@ pub fn markdown(report: &LemmasReport) -> String {
     let mut out = format!(
         "Lemmas 1, 3, 4, 5 and Corollary 1 (App. A.2): {} random problems (seeds {}…), each drawn \
          deterministic and stochastic, γ = {}, t ∈ {:?}, k ∈ {:?} (approximate: {:?}), δ = {}.\n\n",
-        c.instances, c.seed, c.problem.gamma, c.horizons, c.iterations, c.approximate_iterations,
+        c.instances,
+        c.seed,
+        c.problem.gamma,
+        c.horizons,
+        c.iterations,
+        c.approximate_iterations,
         c.delta
     );
     out.push_str("| claim | holds (as printed) | counterexamples | reading | checked | holds | refuted | undecided |\n");
@@ -1623,19 +1762,24 @@ pub fn markdown(report: &LemmasReport) -> String {
             ));
         }
     }
-    if let Some(ms) = report.claims.get("lemma1").and_then(|c| c.measured.as_ref()) {
+    if let Some(ms) = report
+        .claims
+        .get("lemma1")
+        .and_then(|c| c.measured.as_ref())
+    {
         out.push_str(&format!(
             "\nLemma 1 over {} fresh datasets per stochastic problem (the pair with the most \
-             tuples fixed first):\n\n| f | problems | trials | bound holds | undecided | pair \
+             tuples fixed first):\n\n| f | γ | problems | trials | bound holds | undecided | pair \
              absent | pooled frequency ({:.0}% Clopper–Pearson) | problems with upper end < 1 − δ \
-             | worst problem (seed: frequency) |\n|---|---|---|---|---|---|---|---|---|\n",
+             | worst problem (seed: frequency) |\n|---|---|---|---|---|---|---|---|---|---|\n",
             c.resamples,
             100.0 * c.confidence
         ));
         for m in ms {
             out.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {} | {:.4} [{:.4}, {:.4}] | {} | {} |\n",
+                "| {} | {} | {} | {} | {} | {} | {} | {:.4} [{:.4}, {:.4}] | {} | {} |\n",
                 m.reading,
+                m.gamma,
                 m.problems,
                 m.totals.trials,
                 m.totals.holds,
@@ -1645,8 +1789,7 @@ pub fn markdown(report: &LemmasReport) -> String {
                 m.pooled.lo,
                 m.pooled.hi,
                 m.problems_below,
-                m.worst
-                    .map_or("—".into(), |(s, f)| format!("{s}: {f:.3}"))
+                m.worst.map_or("—".into(), |(s, f)| format!("{s}: {f:.3}"))
             ));
         }
     }
@@ -1762,7 +1905,10 @@ mod tests {
         let rows = thm2::true_rows(&mdp);
         let r = recoverability(&rows, &[0, 0, 0], &d, 0, 1, 64).unwrap();
         assert!(r.exact);
-        assert_eq!((r.lo.clone(), r.hi.clone(), r.argmin), (q(0, 1), q(0, 1), 2));
+        assert_eq!(
+            (r.lo.clone(), r.hi.clone(), r.argmin),
+            (q(0, 1), q(0, 1), 2)
+        );
         assert!(recoverability(&rows, &[0, 0, 0], &d, 2, 1, 64).is_none());
         // Stochastic: s0 → s1 or s2 (1/2 each), both absorbing, d(s0) = d(s2) = 1/2: μ_T repeats
         // from T = 1 and R = 1/2.
@@ -1770,7 +1916,11 @@ mod tests {
             vec!["s0".into(), "s1".into(), "s2".into()],
             vec!["a0".into()],
             q(1, 2),
-            vec![vec![(1, q(1, 2)), (2, q(1, 2))], vec![(1, q(1, 1))], vec![(2, q(1, 1))]],
+            vec![
+                vec![(1, q(1, 2)), (2, q(1, 2))],
+                vec![(1, q(1, 1))],
+                vec![(2, q(1, 1))],
+            ],
             None,
         );
         let data = vec![sample(0, 0, q(0, 1), 2), sample(2, 0, q(0, 1), 2)];
@@ -1788,14 +1938,25 @@ mod tests {
             vec!["s0".into(), "s1".into(), "s2".into()],
             vec!["a0".into()],
             q(9, 10),
-            vec![vec![(1, q(1, 2)), (2, q(1, 2))], vec![(1, q(1, 1))], vec![(2, q(1, 1))]],
+            vec![
+                vec![(1, q(1, 2)), (2, q(1, 2))],
+                vec![(1, q(1, 1))],
+                vec![(2, q(1, 1))],
+            ],
             Some(vec![q(0, 1), q(1, 1), q(0, 1)]),
         );
         let data = vec![sample(0, 0, q(0, 1), 1)];
         let rows = thm2::true_rows(&mdp);
         let qs = optimal_q(&rows, mdp.reward.as_ref().unwrap(), &mdp.gamma, 3, 1).unwrap();
-        let lit = lemma1_instance(&mdp, &data, &Lemma1Reading::QStar.f(&qs, &mdp.gamma), 0.1, 200, 1e-9)
-            .unwrap();
+        let lit = lemma1_instance(
+            &mdp,
+            &data,
+            &Lemma1Reading::QStar.f(&qs, &mdp.gamma),
+            0.1,
+            200,
+            1e-9,
+        )
+        .unwrap();
         assert_eq!(lit.len(), 1);
         assert_eq!((lit[0].prob_lo, lit[0].prob_hi), (0.0, 0.0));
         assert_eq!(lit[0].verdict, Tri::False);
@@ -1846,13 +2007,29 @@ mod tests {
             }
             assert_eq!(c.counterexamples, c.readings[0].refuted);
             // Repaired statements are theorems: never refuted.
-            for r in c.readings.iter().filter(|r| r.reading.contains("repaired") || r.reading == "normalised") {
+            for r in c
+                .readings
+                .iter()
+                .filter(|r| r.reading.contains("repaired") || r.reading == "normalised")
+            {
                 assert_eq!(r.refuted, 0, "{name} {}", r.reading);
             }
         }
         assert_eq!(a.claims["lemma4"].readings[0].refuted, 0);
         assert!(markdown(&a).contains("| lemma3 |"));
-        assert!(run(&LemmasConfig { delta: 1.5, ..Default::default() }).is_err());
-        assert!(run(&LemmasConfig { instances: 0, ..Default::default() }).is_err());
+        assert!(
+            run(&LemmasConfig {
+                delta: 1.5,
+                ..Default::default()
+            })
+            .is_err()
+        );
+        assert!(
+            run(&LemmasConfig {
+                instances: 0,
+                ..Default::default()
+            })
+            .is_err()
+        );
     }
 }
