@@ -465,28 +465,48 @@ fn lemma5_search_finds_counterexample() {
 fn lemma_fixtures_refute() {
     let i = g::load_exact(LEMMA1_FIXTURE);
     assert!(lemma1_refutes(&i));
+    let p = &lemma1_of(&i, Lemma1Reading::QStar)[0];
+    assert_eq!((p.n, p.prob_hi), (1, 0.0));
     for p in lemma1_of(&i, Lemma1Reading::Normalised) {
         assert_ne!(p.verdict, Tri::False);
     }
     let i = g::load_exact(LEMMA3_FIXTURE);
     let x = lemma3_of(&i, 1);
     assert_eq!(x.printed, Tri::False);
-    assert!(x.rhs.hi.is_some() && x.r_exact);
+    assert!(x.r_exact);
+    assert_eq!(
+        (x.lhs.clone(), x.rhs.hi.clone()),
+        (g::q(1, 2), Some(g::int(0)))
+    );
     assert_ne!(x.repaired, Tri::False);
     let i = g::load_exact(COR1_FIXTURE);
     let x = cor1_of(&i, 1);
     assert_eq!(x.printed, Tri::False);
+    assert_eq!(
+        (x.lhs.clone(), x.rhs.hi.clone()),
+        (g::int(1), Some(g::q(1, 2)))
+    );
     assert_ne!(x.repaired, Tri::False);
     let i = g::load_exact(LEMMA4_APPROX_FIXTURE);
     let x = lemma4_of(&i, 2, true);
     assert_eq!(x.printed, Tri::False);
+    assert_eq!(
+        (x.lhs.clone(), x.rhs.hi.clone()),
+        (g::int(2), Some(g::int(0)))
+    );
     assert_ne!(x.repaired, Tri::False);
     let i = g::load_exact(LEMMA4_D_FIXTURE);
     let x = lemma4_of(&i, 1, false);
     assert_eq!(x.printed_d, Tri::False);
     assert_eq!(x.printed, Tri::True);
+    assert_eq!(
+        (x.lhs.clone(), x.rhs_d.hi.clone()),
+        (g::q(4, 3), Some(g::q(7, 6)))
+    );
     let i = g::load_exact(LEMMA5_FIXTURE);
     assert!(lemma5_refutes(&i));
+    let x = lemma5(&i.mdp, &i.dataset, Some(1), 10_000, 0.0).unwrap();
+    assert_eq!((x.lhs, x.rhs.value), (g::int(1), g::int(0)));
     for f in [
         LEMMA1_FIXTURE,
         LEMMA3_FIXTURE,
@@ -499,13 +519,22 @@ fn lemma_fixtures_refute() {
     }
 }
 
+/// A fixture to regenerate: its path, name, search test, search, and what it shows.
+type Job = (
+    &'static str,
+    &'static str,
+    &'static str,
+    fn() -> g::Found,
+    String,
+);
+
 /// Rewrites the lemma counterexample fixtures from the searches (run with
 /// `cargo test --test properties -- --ignored regenerate_lemma`).
 #[test]
 #[ignore = "writes fixtures/counterexamples/{lemma1,lemma3,cor1,lemma4,lemma5}-*.json"]
 fn regenerate_lemma_fixtures() {
     let space = "tiny instances (2-4 states, 1-3 actions) with rewards";
-    let jobs: [(&str, &str, &str, fn() -> g::Found, String); 6] = [
+    let jobs: [Job; 6] = [
         (
             LEMMA1_FIXTURE,
             "lemma1-q-star",

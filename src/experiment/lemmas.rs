@@ -355,6 +355,7 @@ pub struct Contraction<S: Scalar> {
     pub repaired: Tri,
 }
 
+#[allow(clippy::too_many_arguments)]
 fn contraction<S: Scalar>(
     rows: &Rows<S>,
     reward: &[S],
