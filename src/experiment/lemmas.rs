@@ -1383,13 +1383,12 @@ fn run_problem(cfg: &LemmasConfig, seed: u64) -> Result<ProblemRun> {
     let mut outcomes = Vec::new();
     let mut resampled = Vec::new();
     for deterministic in [true, false] {
-        let (p, cs) = cases(cfg, seed, deterministic);
+        let (_, cs) = cases(cfg, seed, deterministic);
         for (kind, c) in cs {
             let v = verdicts(&kind, &c, cfg)?;
             outcomes.push((kind, deterministic, v));
         }
         if !deterministic && cfg.resamples > 0 {
-            let _ = &p;
             for &gamma in &cfg.lemma1_gammas {
                 let q = lemma1_problem(cfg, seed, gamma);
                 for r in Lemma1Reading::ALL {
