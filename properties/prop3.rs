@@ -186,13 +186,13 @@ proptest! {
             let mut first_fail = None;
             for t in 1..=30usize {
                 let mut next = vec![Rational::zero(); n];
-                for s in 0..n {
-                    if mu[s].is_zero() {
+                for (s, ms) in mu.iter().enumerate() {
+                    if ms.is_zero() {
                         continue;
                     }
                     for a in 0..m {
                         for (u, p) in inst.mdp.transitions(s, a) {
-                            next[u] += &mu[s] * &inst.policy.probs[s * m + a] * p;
+                            next[u] += ms * &inst.policy.probs[s * m + a] * p;
                         }
                     }
                 }
@@ -341,7 +341,12 @@ fn prop3_holds_for_every_t_when_the_margin_settles_it() {
     let cl = &rep.certificate.claims["prop3.bound"];
     assert_eq!((cl.holds, cl.status), (Some(true), "verified"));
     assert!(rep.prop3.complete && rep.prop3.longest_checked >= 66);
-    assert!(rep.prop3.starts.iter().all(|s| s.settled == Settled::Margin));
+    assert!(
+        rep.prop3
+            .starts
+            .iter()
+            .all(|s| s.settled == Settled::Margin)
+    );
 }
 
 /// A step cap below the violation's T leaves the claim `bounded` with the T covered, never
@@ -386,10 +391,30 @@ fn prop3_tight_limits() {
     };
     let half = r#"[[["s1","1/2"],["s2","1/2"]]]"#;
     let cases = [
-        (format!(r#"{half},[[["s2","1"]]],[[["s3","1"]]]"#), "1/2", Some(true), Settled::Supermartingale),
-        (r#"[[["s4","1"]]],[[["s3","1"]]],[[["s2","1"]]]"#.to_string(), "3/4", Some(true), Settled::Periodic),
-        (format!(r#"{half},[[["s2","1/2"],["s3","1/2"]]],[[["s3","1"]]]"#), "3/4", None, Settled::Tight),
-        (format!(r#"{half},[[["s2","1/2"],["s3","1/2"]]],[[["s3","1"]]]"#), "2", Some(false), Settled::Counterexample),
+        (
+            format!(r#"{half},[[["s2","1"]]],[[["s3","1"]]]"#),
+            "1/2",
+            Some(true),
+            Settled::Supermartingale,
+        ),
+        (
+            r#"[[["s4","1"]]],[[["s3","1"]]],[[["s2","1"]]]"#.to_string(),
+            "3/4",
+            Some(true),
+            Settled::Periodic,
+        ),
+        (
+            format!(r#"{half},[[["s2","1/2"],["s3","1/2"]]],[[["s3","1"]]]"#),
+            "3/4",
+            None,
+            Settled::Tight,
+        ),
+        (
+            format!(r#"{half},[[["s2","1/2"],["s3","1/2"]]],[[["s3","1"]]]"#),
+            "2",
+            Some(false),
+            Settled::Counterexample,
+        ),
     ];
     for (rows, z3, holds, settled) in cases {
         let rep = tight(&rows, z3);

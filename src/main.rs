@@ -1251,7 +1251,9 @@ fn solve_induced<S: luc::num::Scalar>(
             let names = |pi: &Vec<usize>| {
                 pi.iter()
                     .enumerate()
-                    .map(|(s, &a)| format!("{} ↦ {}", inst.mdp.state_names[s], inst.mdp.action_names[a]))
+                    .map(|(s, &a)| {
+                        format!("{} ↦ {}", inst.mdp.state_names[s], inst.mdp.action_names[a])
+                    })
                     .collect::<Vec<_>>()
                     .join(", ")
             };

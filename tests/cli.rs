@@ -181,7 +181,10 @@ fn threshold_changes_the_verdict() {
     let v = json_of(&o);
     assert_eq!(v["model"]["threshold"], "1/8");
     assert_eq!(v["claims"]["def3.cond1"]["holds"], false);
-    assert_eq!(v["claims"]["def2.reliable"]["holds"], serde_json::Value::Null);
+    assert_eq!(
+        v["claims"]["def2.reliable"]["holds"],
+        serde_json::Value::Null
+    );
     assert_eq!(v["claims"]["def2.reliable"]["status"], "vacuous");
     assert_eq!(v["claims"]["def2.strong"]["holds"], false);
     assert_eq!(v["summary"]["vacuous"], true);
@@ -973,7 +976,11 @@ fn beta_sweep_sets_non_converged_points_apart() {
         } else {
             apart += 1;
             assert_eq!(p["effect"], Value::Null, "{p}");
-            let run = if p["luc"]["converged"] == true { &p["baseline"] } else { &p["luc"] };
+            let run = if p["luc"]["converged"] == true {
+                &p["baseline"]
+            } else {
+                &p["luc"]
+            };
             assert_eq!(run["reliable"], Value::Null);
             assert_ne!(run["status"], "converged");
         }
@@ -981,9 +988,17 @@ fn beta_sweep_sets_non_converged_points_apart() {
     assert!(apart > 0, "this grid has non-converged LUC runs");
     assert_eq!(json["not_converged"], apart);
     let md = stdout(&o);
-    assert!(md.contains(&format!("did not converge (no policy, no verdict; in no window): {apart}")), "{md}");
+    assert!(
+        md.contains(&format!(
+            "did not converge (no policy, no verdict; in no window): {apart}"
+        )),
+        "{md}"
+    );
     // The windows are runs of `effect: true` only.
-    assert!(md.contains("| 1 | [0.8000, 0.9000], [1.0250, 1.1000] |"), "{md}");
+    assert!(
+        md.contains("| 1 | [0.8000, 0.9000], [1.0250, 1.1000] |"),
+        "{md}"
+    );
 }
 
 /// Every `--print-config` read back with `--config` prints the same configuration, and a
@@ -1011,7 +1026,11 @@ fn config_files_fill_missing_fields_from_the_command_defaults() {
         back.extend(["--config", file.to_str().unwrap(), "--print-config"]);
         let o = luc(&back);
         expect_code(&o, 0, &format!("{cmd:?} --config --print-config"));
-        assert_eq!(stdout(&o), printed, "{cmd:?}: the round trip changed the configuration");
+        assert_eq!(
+            stdout(&o),
+            printed,
+            "{cmd:?}: the round trip changed the configuration"
+        );
     }
     // One field: the sweep's estimation keeps its greedy policy.
     let one = dir.path().join("one.json");
@@ -1031,7 +1050,12 @@ fn config_files_fill_missing_fields_from_the_command_defaults() {
     assert_eq!(expect["estimation"]["policy"]["kind"], "greedy");
     // An unknown field is still an error naming its path.
     std::fs::write(&one, r#"{"estimation": {"ood_flor": 1}}"#).unwrap();
-    let o = luc(&["experiment", "beta-sweep", "--config", one.to_str().unwrap()]);
+    let o = luc(&[
+        "experiment",
+        "beta-sweep",
+        "--config",
+        one.to_str().unwrap(),
+    ]);
     expect_code(&o, 2, "unknown field");
     assert!(stderr(&o).contains("estimation"), "{}", stderr(&o));
 }
@@ -1054,16 +1078,31 @@ fn empty_dataset_is_vacuous_and_a_negative_threshold_is_refused() {
     expect_code(&o, 1, "empty dataset");
     let v = json_of(&o);
     assert_eq!(v["summary"]["vacuous"], true);
-    for id in ["def2.reliable", "def2.strong", "def3.cond1", "def3.cond2", "def3.lyapunov", "prop3.bound"] {
+    for id in [
+        "def2.reliable",
+        "def2.strong",
+        "def3.cond1",
+        "def3.cond2",
+        "def3.lyapunov",
+        "prop3.bound",
+    ] {
         assert_eq!(v["claims"][id]["status"], "vacuous", "{id}");
         assert_eq!(v["claims"][id]["holds"], Value::Null, "{id}");
     }
     let o = luc(&["check", f.to_str().unwrap()]);
     expect_code(&o, 1, "empty dataset, Markdown");
-    assert!(stdout(&o).lines().nth(2).unwrap_or("").contains("Vacuous"), "{}", stdout(&o));
+    assert!(
+        stdout(&o).lines().nth(2).unwrap_or("").contains("Vacuous"),
+        "{}",
+        stdout(&o)
+    );
     let o = luc(&["check", "--threshold=-1/2"]);
     expect_code(&o, 2, "negative --threshold");
-    assert!(stderr(&o).contains("--threshold: c = -1/2 is negative"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--threshold: c = -1/2 is negative"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 /// `luc experiment lemmas`: the JSON has one entry per claim with `holds`, `counterexamples` and the

@@ -381,7 +381,10 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
                 .unwrap_or_default(),
             tri(p3.bound),
             if let Some(f) = p3.failures.first() {
-                format!("decided: it first fails at T = {} from `{}`", f.length, sn[f.state])
+                format!(
+                    "decided: it first fails at T = {} from `{}`",
+                    f.length, sn[f.state]
+                )
             } else if p3.complete {
                 format!(
                     "decided: T checked one by one up to {}, every later T settled by the limit of the bound",

@@ -183,7 +183,10 @@ fn def2_strong<S: Scalar>(
     for &s in &order {
         let m = g.member[s];
         if m == Tri::False {
-            return (Tri::False, Some(crate::theory::path_to(&parent, s, &g.zeta_pi)));
+            return (
+                Tri::False,
+                Some(crate::theory::path_to(&parent, s, &g.zeta_pi)),
+            );
         }
         if m == Tri::Unknown && exit.is_none() {
             verdict = Tri::Unknown;
@@ -375,7 +378,10 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
     claims.insert("lemma2.identity".into(), l2);
     let p3_holds = prop3.hypothesis.implies(prop3.bound);
     let p3_cover = if let Some(f) = prop3.failures.first() {
-        format!("decided: it fails at T = {} from state {}", f.length, f.state)
+        format!(
+            "decided: it fails at T = {} from state {}",
+            f.length, f.state
+        )
     } else if prop3.complete {
         format!(
             "decided for every T ≥ 1: T checked one by one up to {} from some start, every later T settled by the limit of the bound (theory/prop3.md)",
@@ -390,9 +396,7 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
     };
     let mut p3c = Claim::new(
         "If E_{d(s₀)} ζ(s₀,π) ≤ c then ∀ s ∈ D, T ≥ 1: E Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] ≤ (1−γ^T)/(1−γ)·max_{s∈D}(γ E ζ(s',π) − ζ(s,π))",
-        format!(
-            "Eq. 78–81 for the given π (Π = {{π}}); {p3_cover}; ζ_t = ζ(s_t,π); {reading_d}"
-        ),
+        format!("Eq. 78–81 for the given π (Π = {{π}}); {p3_cover}; ζ_t = ζ(s_t,π); {reading_d}"),
         p3_holds,
         to_value(&prop3),
     );

@@ -355,7 +355,10 @@ fn iterate(
 }
 
 /// Runs the estimation of `cfg` on a fixture's MDP, dataset and ζ (in f64).
-pub fn estimate_instance<S: Scalar>(inst: &Instance<S>, cfg: &EstimationConfig) -> Result<Estimate> {
+pub fn estimate_instance<S: Scalar>(
+    inst: &Instance<S>,
+    cfg: &EstimationConfig,
+) -> Result<Estimate> {
     let f64_inst = inst.to_f64();
     estimate(
         inst.mdp.n_states,

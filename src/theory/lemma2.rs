@@ -310,12 +310,12 @@ pub fn check_lemma2<S: Scalar>(
                 out.holds = out.holds.and(v);
             }
             if out.risks.len() < 1000 {
-                let upper = risk.as_ref().map(|(lo, _)| {
-                    match zeta_after(mdp, policy, zeta, s0, a0, h) {
-                        Some(z) => S::max_of(lo.clone(), z / zeta0.clone()),
-                        None => lo.clone(),
-                    }
-                });
+                let upper =
+                    risk.as_ref()
+                        .map(|(lo, _)| match zeta_after(mdp, policy, zeta, s0, a0, h) {
+                            Some(z) => S::max_of(lo.clone(), z / zeta0.clone()),
+                            None => lo.clone(),
+                        });
                 let exact = matches!((&risk, &upper), (Some((lo, _)), Some(up)) if lo == up);
                 out.risks.push(PairRisk {
                     s0,

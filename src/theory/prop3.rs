@@ -159,9 +159,9 @@ fn reachable_max<S: Scalar>(
     s0: usize,
 ) -> S {
     let (order, _, _) = super::bfs(mdp, policy, &[s0]);
-    order
-        .into_iter()
-        .fold(zeta_pi[s0].clone(), |hi, s| S::max_of(hi, zeta_pi[s].clone()))
+    order.into_iter().fold(zeta_pi[s0].clone(), |hi, s| {
+        S::max_of(hi, zeta_pi[s].clone())
+    })
 }
 
 /// A hash of a sparse distribution (exact values hash through their nearest `f64`: equal
@@ -174,6 +174,9 @@ fn dist_hash<S: Scalar>(mu: &[(usize, S)]) -> u64 {
     }
     h.finish()
 }
+
+/// A sparse state distribution: `(state, probability)`, sorted by state.
+type Dist<S> = Vec<(usize, S)>;
 
 /// Most distribution entries kept for the repetition test of tight starts.
 const PERIOD_MEMORY: usize = 4_000_000;
@@ -218,7 +221,10 @@ pub fn check_prop3<S: Scalar>(
     tol: f64,
 ) -> Prop3Verdict<S> {
     let n = mdp.n_states;
-    let per_step = d_states.len().max(1).saturating_mul(mdp.n_transitions() + n);
+    let per_step = d_states
+        .len()
+        .max(1)
+        .saturating_mul(mdp.n_transitions() + n);
     let step_cap = max_steps.min(work_budget / per_step.max(1)).max(1);
     let mut out = Prop3Verdict {
         checked: false,
@@ -280,7 +286,7 @@ pub fn check_prop3<S: Scalar>(
         let non_positive = upper.leq(&S::zero(), tol).is_true() && !violated;
         // μ_t as a sparse distribution (state, probability).
         let mut mu: Vec<(usize, S)> = vec![(s0, S::one())];
-        let mut seen: HashMap<u64, Vec<(usize, Vec<(usize, S)>)>> = HashMap::new();
+        let mut seen: HashMap<u64, Vec<Dist<S>>> = HashMap::new();
         let mut kept = 0usize;
         let tight = !strict && !violated && !non_positive && !gamma_zero;
         if tight && supermartingale(mdp, policy, zeta_pi, s0, tol) {
@@ -304,7 +310,7 @@ pub fn check_prop3<S: Scalar>(
             step_cap
         };
         if track_period {
-            seen.entry(dist_hash(&mu)).or_default().push((0, mu.clone()));
+            seen.entry(dist_hash(&mu)).or_default().push(mu.clone());
             kept += 1;
         }
         let mut e_prev = zeta_pi[s0].clone(); // E ζ_0
@@ -407,12 +413,12 @@ pub fn check_prop3<S: Scalar>(
             }
             if track_period && kept + mu.len() <= PERIOD_MEMORY {
                 let bucket = seen.entry(dist_hash(&mu)).or_default();
-                if bucket.iter().any(|(_, old)| *old == mu) {
+                if bucket.contains(&mu) {
                     settled = Settled::Periodic;
                     break;
                 }
                 kept += mu.len();
-                bucket.push((big_t, mu.clone()));
+                bucket.push(mu.clone());
             }
         }
         if settled == Settled::Budget && track_period {
