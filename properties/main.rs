@@ -1,7 +1,7 @@
 //! Property suites for the `luc` checkers: each property cites the statement of the paper
-//! (`/work/shared/paper.md`, restating "Towards Reliable Offline RL via Lyapunov Uncertainty
-//! Control") that it checks, and compares a checker with a brute-force computation, with an
-//! invariance, or with a theorem proved about the checker.
+//! ("Towards Reliable Offline Reinforcement Learning via Lyapunov Uncertainty Control", by its
+//! definition, lemma or equation number) that it checks, and compares a checker with a
+//! brute-force computation, with an invariance, or with a theorem proved about the checker.
 //!
 //! Case counts are bounded for CI (`PROPTEST_CASES` raises them); failing cases are persisted to
 //! `properties/regressions/<suite>.txt`. The counterexamples in `fixtures/counterexamples/` were
@@ -15,6 +15,7 @@ mod lemma2;
 mod lemmas;
 mod lp;
 mod lyapunov;
+mod lyapunov_exists;
 mod prop1;
 mod prop2;
 mod prop3;

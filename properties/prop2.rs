@@ -9,12 +9,12 @@
 //! confirmed", extended to the successors; it is a property of the policy's support, not of LUC.
 
 use crate::r#gen::{self as g, Shape};
-use luc::experiment::prop2::{Prop2Config, Reading, refuted};
+use luc::experiment::prop2::{FailureKind, Prop2Config, Reading, refuted_as};
 use luc::mdp::fixture::{AnyInstance, load};
 use luc::mdp::{DatasetStates, Instance, Sample, dataset_states, zeta_pi};
 use luc::num::{Rational, Tri};
 use luc::solve::PolicyForm;
-use luc::solve::luc::Method;
+use luc::solve::luc::{LucPenalty, Method};
 use luc::theory::lyapunov::check_lyapunov;
 use luc::uncertainty::{Backup, BellmanGap, RewardModel, Unvisited, bellman_gap};
 use num_traits::Zero;
@@ -154,40 +154,80 @@ fn support_on_d_alone_is_not_enough() {
 struct Committed {
     file: &'static str,
     policy: PolicyForm,
+    penalty: LucPenalty,
     reading: Reading,
     /// The random problem it was shrunk from (the ensemble's seed follows from it).
     seed: u64,
+    /// Whether some policy is Lyapunov on it (`def3.exists`): a genuine failure of LUC, or a
+    /// vacuous one.
+    kind: FailureKind,
 }
+
+const SOFTMAX: PolicyForm = PolicyForm::Softmax { temperature: 0.1 };
 
 const COMMITTED: &[Committed] = &[
     Committed {
         file: "fixtures/counterexamples/prop2-luc-greedy-ensemble.json",
         policy: PolicyForm::Greedy,
+        penalty: LucPenalty::Eq8,
         reading: Reading::Ensemble,
-        seed: GREEDY_ENSEMBLE_SEED,
+        seed: 1,
+        kind: FailureKind::Genuine,
     },
     Committed {
         file: "fixtures/counterexamples/prop2-luc-greedy-bellman-gap.json",
         policy: PolicyForm::Greedy,
+        penalty: LucPenalty::Eq8,
         reading: Reading::BellmanGap,
-        seed: GREEDY_GAP_SEED,
+        seed: 28,
+        kind: FailureKind::Vacuous,
     },
     Committed {
         file: "fixtures/counterexamples/prop2-luc-softmax-ensemble.json",
-        policy: PolicyForm::Softmax { temperature: 0.1 },
+        policy: SOFTMAX,
+        penalty: LucPenalty::Eq8,
         reading: Reading::Ensemble,
-        seed: SOFTMAX_ENSEMBLE_SEED,
+        seed: 1,
+        kind: FailureKind::Genuine,
+    },
+    Committed {
+        file: "fixtures/counterexamples/prop2-luc-greedy-eq8-genuine.json",
+        policy: PolicyForm::Greedy,
+        penalty: LucPenalty::Eq8,
+        reading: Reading::Ensemble,
+        seed: 6,
+        kind: FailureKind::Genuine,
+    },
+    Committed {
+        file: "fixtures/counterexamples/prop2-luc-greedy-eq5-genuine.json",
+        policy: PolicyForm::Greedy,
+        penalty: LucPenalty::Eq5,
+        reading: Reading::Ensemble,
+        seed: 6,
+        kind: FailureKind::Genuine,
+    },
+    Committed {
+        file: "fixtures/counterexamples/prop2-luc-softmax-eq8-genuine.json",
+        policy: SOFTMAX,
+        penalty: LucPenalty::Eq8,
+        reading: Reading::Ensemble,
+        seed: 2,
+        kind: FailureKind::Genuine,
+    },
+    Committed {
+        file: "fixtures/counterexamples/prop2-luc-softmax-eq5-genuine.json",
+        policy: SOFTMAX,
+        penalty: LucPenalty::Eq5,
+        reading: Reading::Ensemble,
+        seed: 2,
+        kind: FailureKind::Genuine,
     },
 ];
-
-/// The random problems the committed counterexamples were shrunk from (see `regenerate_prop2`).
-const GREEDY_ENSEMBLE_SEED: u64 = 1;
-const GREEDY_GAP_SEED: u64 = 28;
-const SOFTMAX_ENSEMBLE_SEED: u64 = 1;
 
 fn cfg_for(c: &Committed) -> Prop2Config {
     let mut cfg = Prop2Config::default();
     cfg.estimation.policy = c.policy;
+    cfg.estimation.penalty = c.penalty;
     cfg
 }
 
@@ -208,7 +248,7 @@ fn committed_counterexamples_are_reproduced_by_luc() {
         let fx = load_f64(c.file);
         let cfg = cfg_for(c);
         let ens = luc::experiment::prop2::ensemble_seed(&cfg, c.seed);
-        let got = refuted(
+        let (kind, got) = refuted_as(
             &cfg,
             &fx.mdp,
             &fx.dataset,
@@ -216,8 +256,10 @@ fn committed_counterexamples_are_reproduced_by_luc() {
             c.seed,
             Method::Luc,
             c.reading,
+            None,
         )
         .unwrap_or_else(|| panic!("{}: LUC's policy is not refuted any more", c.file));
+        assert_eq!(kind, c.kind, "{}: genuine or vacuous", c.file);
         assert_eq!(got.policy.probs, fx.policy.probs, "{}: policy", c.file);
         assert_eq!(got.zeta, fx.zeta, "{}: ζ", c.file);
         assert_eq!(got.threshold, fx.threshold, "{}: c", c.file);
@@ -227,6 +269,14 @@ fn committed_counterexamples_are_reproduced_by_luc() {
             claim.holds,
             Some(false),
             "{}: Def. 3 is not refuted",
+            c.file
+        );
+        // The certificate's own `def3.exists` agrees with the kind.
+        let exists = &rep.certificate.claims["def3.exists"];
+        assert_eq!(
+            exists.holds,
+            Some(c.kind == FailureKind::Genuine),
+            "{}",
             c.file
         );
     }

@@ -285,6 +285,18 @@ pub fn ser_vec<S: Scalar, Se: serde::Serializer>(v: &[S], s: Se) -> Result<Se::O
     serde::Serialize::serialize(&v.iter().map(|x| x.to_json()).collect::<Vec<_>>(), s)
 }
 
+/// Serialises an optional vector of scalars.
+pub fn ser_opt_vec<S: Scalar, Se: serde::Serializer>(
+    v: &Option<Vec<S>>,
+    s: Se,
+) -> Result<Se::Ok, Se::Error> {
+    serde::Serialize::serialize(
+        &v.as_ref()
+            .map(|x| x.iter().map(|y| y.to_json()).collect::<Vec<_>>()),
+        s,
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

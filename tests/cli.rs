@@ -7,13 +7,14 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-const CLAIMS: [&str; 11] = [
+const CLAIMS: [&str; 12] = [
     "def1.region",
     "def2.reliable",
     "def2.strong",
     "def3.cond1",
     "def3.cond2",
     "def3.lyapunov",
+    "def3.exists",
     "thm1.literal",
     "thm1.reachable",
     "lemma2.identity",

@@ -256,6 +256,48 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
             );
         }
     }
+    let ex = &r.def3_exists;
+    let _ = writeln!(
+        o,
+        "\nDoes any policy satisfy Def. 3 here (ζ(s,a) held fixed)? {} (deterministic policies: {}).",
+        tri(ex.exists),
+        tri(ex.exists_deterministic)
+    );
+    if let Some(w) = &ex.witness
+        && m.states <= LIST_MAX
+    {
+        let ma = m.actions;
+        let rows: Vec<String> = (0..m.states)
+            .map(|s| {
+                let acts: Vec<String> = (0..ma)
+                    .filter(|&a| w[s * ma + a] > S::zero())
+                    .map(|a| {
+                        if w[s * ma + a] == S::one() {
+                            an[a].clone()
+                        } else {
+                            format!("{} {}", w[s * ma + a].show(), an[a])
+                        }
+                    })
+                    .collect();
+                format!("{} ↦ {}", sn[s], acts.join(" + "))
+            })
+            .collect();
+        let _ = writeln!(
+            o,
+            "Witness (replayed through Def. 3: {}): {}.",
+            tri(ex.witness_lyapunov),
+            rows.join(", ")
+        );
+    }
+    for b in ex.blocking.iter().take(5) {
+        let _ = writeln!(
+            o,
+            "\n- `{}` ∈ D has no consistent choice (round {}): {}.",
+            sn[b.state],
+            b.round,
+            b.reasons.join("; ")
+        );
+    }
 
     let lit = &r.thm1.implication;
     let _ = writeln!(o, "\n### Thm. 1 — as printed\n");

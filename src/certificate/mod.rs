@@ -6,6 +6,7 @@
 //! | `def2.reliable` | Def. 2, π is reliable |
 //! | `def2.strong` | the stronger property `D ⊆ G` and every state reachable from D stays in G |
 //! | `def3.cond1`, `def3.cond2`, `def3.lyapunov` | Def. 3, its conditions and their conjunction |
+//! | `def3.exists` | some policy (deterministic or not) satisfies Def. 3 on this MDP, ζ and c |
 //! | `thm1.literal` | Thm. 1 as printed; `holds: false` exactly on a counterexample |
 //! | `thm1.reachable` | the proved variant (closed-loop Lyapunov decrease) |
 //! | `lemma2.identity` | Lemma 2 on every prefix up to the horizon |
@@ -138,6 +139,7 @@ pub struct Report<S: Scalar> {
     pub region: Region<S>,
     pub def2: Def2Verdict<S>,
     pub def3: Def3Verdict<S>,
+    pub def3_exists: crate::theory::lyapunov_exists::ExistsVerdict<S>,
     pub thm1: LiteralVerdict,
     pub thm1_reachable: ReachableVerdict<S>,
     pub lemma2: Lemma2Verdict<S>,
@@ -218,6 +220,12 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
         ));
     }
     let def3 = check_lyapunov(mdp, &inst.policy, &zp, &c, &d, tol);
+    let def3_exists = crate::theory::lyapunov_exists::check_exists(mdp, &inst.zeta, &c, &d, tol);
+    if S::EXACT && def3_exists.witness.is_some() && !def3_exists.witness_lyapunov.is_true() {
+        return Err(Error::Unsupported(
+            "internal: a def3.exists witness failed its replay".into(),
+        ));
+    }
     let thm1 = literal(mdp, &def3, &def2, &d);
     let thm1_r = reachable(mdp, &inst.policy, &zp, &def2, &d, tol);
     let horizon = inst.horizon.unwrap_or(settings.horizon);
@@ -324,6 +332,23 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
             reading_d.clone(),
             def3.lyapunov,
             json!({ "cond1": def3.cond1, "cond2": def3.cond2 }),
+        )),
+    );
+    claims.insert(
+        "def3.exists".into(),
+        def3_claim(Claim::new(
+            "∃ π: π is a Lyapunov policy (Def. 3 (1) ∧ (2)) for this f, D and c",
+            format!(
+                "{reading_d}; every stationary policy (two-action mixtures suffice; decided by a fixed point, witness replayed); ζ(s,a) held at the fixture's table{}",
+                match &inst.zeta_source {
+                    crate::mdp::ZetaSource::BellmanGap { backup, .. } if backup == "policy" => {
+                        " (the Bellman gap of the fixture's f under its own policy's backup: for another policy the gap itself would change)"
+                    }
+                    _ => "",
+                }
+            ),
+            def3_exists.exists,
+            to_value(&def3_exists),
         )),
     );
     let mut lit = Claim::new(
@@ -479,6 +504,7 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
         region: g,
         def2,
         def3,
+        def3_exists,
         thm1,
         thm1_reachable: thm1_r,
         lemma2,

@@ -13,6 +13,10 @@
 //!    with the threshold `c` set by a [`ThresholdRule`] (default: the behaviour policy's worst
 //!    uncertainty on D, `c = max_{s∈D} ζ(s, π̂_β)`, so that "no more uncertain than the data").
 //!
+//! Each policy that is not Lyapunov is classified by `def3.exists` ([`check_exists`]) on the same
+//! MDP, ζ table and c: **genuine** when some policy is Lyapunov there (LUC's is not one of them),
+//! **vacuous** when none is (the instance then says nothing about LUC).
+//!
 //! Comparisons are in f64 with an explicit tolerance; a verdict within it is counted as undecided.
 
 use super::RandomProblem;
@@ -26,6 +30,7 @@ use crate::solve::luc::{self, EstimationConfig, Method};
 use crate::solve::{EmpiricalModel, Status};
 use crate::theory::Settings;
 use crate::theory::lyapunov::check_lyapunov;
+use crate::theory::lyapunov_exists::check_exists;
 use crate::theory::region::reliable_region;
 use crate::theory::reliable::check_reliable;
 use crate::uncertainty::ensemble::{self, EnsembleConfig};
@@ -85,7 +90,8 @@ pub struct Prop2Config {
     pub threshold: ThresholdRule,
     /// f64 comparison tolerance (relative). Default 1e-9.
     pub tolerance: f64,
-    /// How many failing instances per (method, reading) to write as fixtures. Default 3.
+    /// How many failing instances per (method, reading, genuine or vacuous) to write as fixtures.
+    /// Default 3.
     pub write_failures: usize,
     /// Shrink the written failing instances (delete dataset tuples and unreachable states while
     /// the refutation persists). Default true.
@@ -122,6 +128,10 @@ pub struct Outcome {
     /// The hypothesis step 1) of the paper's proof assumes "perfectly confirmed":
     /// `supp π(·|s) ⊆ supp π̂_β(·|s)` at every `s ∈ D`.
     pub support_in_data: bool,
+    /// Some policy (any stationary one) is Lyapunov on this MDP, ζ and c (`def3.exists`).
+    pub lyapunov_exists: Tri,
+    /// Some deterministic policy is.
+    pub lyapunov_exists_deterministic: Tri,
 }
 
 /// Counts over the instances for one (method, reading).
@@ -144,6 +154,15 @@ pub struct Row {
     pub support_in_data: usize,
     /// Def. 3 among those.
     pub lyapunov_given_support: [usize; 3],
+    /// Converged runs whose policy is not Lyapunov although some policy is (`def3.exists`):
+    /// genuine failures of the claim.
+    pub genuine: usize,
+    /// Converged runs whose policy is not Lyapunov where no policy is: vacuous failures.
+    pub vacuous: usize,
+    /// Not Lyapunov, and whether any policy is was undecided (f64 tolerance).
+    pub existence_undecided: usize,
+    /// Among the genuine ones, where a deterministic Lyapunov policy exists too.
+    pub genuine_deterministic: usize,
 }
 
 fn bump(c: &mut [usize; 3], t: Tri) {
@@ -154,12 +173,42 @@ fn bump(c: &mut [usize; 3], t: Tri) {
     }
 }
 
+/// Whether a policy that is not Lyapunov fails where some policy is Lyapunov (`def3.exists`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FailureKind {
+    /// Some policy is Lyapunov on the same MDP, ζ and c: the method's is not one of them.
+    Genuine,
+    /// No policy is: the failure says nothing about the method.
+    Vacuous,
+    /// Existence undecided.
+    Undecided,
+}
+
+impl FailureKind {
+    pub fn of(exists: Tri) -> FailureKind {
+        match exists {
+            Tri::True => FailureKind::Genuine,
+            Tri::False => FailureKind::Vacuous,
+            Tri::Unknown => FailureKind::Undecided,
+        }
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            FailureKind::Genuine => "genuine",
+            FailureKind::Vacuous => "vacuous",
+            FailureKind::Undecided => "undecided",
+        }
+    }
+}
+
 /// One instance whose induced policy is not Lyapunov.
 #[derive(Clone, Debug, Serialize)]
 pub struct Failure {
     pub seed: u64,
     pub method: Method,
     pub reading: Reading,
+    pub kind: FailureKind,
     /// The fixture (luc-mdp/1) that reproduces the verdict with `luc check`.
     #[serde(skip)]
     pub instance: Instance<f64>,
@@ -182,7 +231,7 @@ pub struct Prop2Report {
 struct Run {
     seed: u64,
     outcomes: Vec<Outcome>,
-    instances: Vec<(Method, Reading, Instance<f64>)>,
+    instances: Vec<(Method, Reading, FailureKind, Instance<f64>)>,
 }
 
 fn threshold(
@@ -265,6 +314,8 @@ fn decide(
                         lyapunov: Tri::Unknown,
                         reliable: Tri::Unknown,
                         support_in_data: false,
+                        lyapunov_exists: Tri::Unknown,
+                        lyapunov_exists_deterministic: Tri::Unknown,
                     });
                     continue;
                 }
@@ -278,6 +329,7 @@ fn decide(
             let def3 = check_lyapunov(mdp, &pi, &zp, &c, &d, cfg.tolerance);
             let region = reliable_region(zp, c, cfg.tolerance);
             let def2 = check_reliable(mdp, &pi, &region, &d, 0);
+            let exists = check_exists(mdp, &zeta, &c, &d, cfg.tolerance);
             outcomes.push(Outcome {
                 method,
                 reading,
@@ -290,13 +342,17 @@ fn decide(
                 support_in_data: d
                     .iter()
                     .all(|&s| (0..m).all(|a| !pi.in_support(s, a) || beh.in_support(s, a))),
+                lyapunov_exists: exists.exists,
+                lyapunov_exists_deterministic: exists.exists_deterministic,
             });
             if def3.lyapunov == Tri::False {
+                let kind = FailureKind::of(exists.exists);
                 instances.push((
                     method,
                     reading,
+                    kind,
                     fixture_instance(
-                        mdp, dataset, pi, zeta, source, c, seed, ens_seed, method, reading,
+                        mdp, dataset, pi, zeta, source, c, seed, ens_seed, method, reading, kind,
                     ),
                 ));
             }
@@ -370,18 +426,30 @@ fn fixture_instance(
     ens_seed: u64,
     method: Method,
     reading: Reading,
+    kind: FailureKind,
 ) -> Instance<f64> {
     let method_name = match method {
         Method::Luc => "luc",
         Method::Baseline => "baseline",
     };
     Instance {
-        name: format!("prop2-{method_name}-{}-seed{seed}", reading.name()),
+        name: format!(
+            "prop2-{method_name}-{}-{}-seed{seed}",
+            reading.name(),
+            kind.name()
+        ),
         description: format!(
             "Proposition 2 search (luc experiment prop2): the policy π ∝ f of the {method_name} \
              estimation on (a shrunk form of) random problem {seed}, with ζ read as `{}`; \
-             Definition 3 does not hold. The ensemble's seed is {ens_seed}.",
-            reading.name()
+             Definition 3 does not hold. {} The ensemble's seed is {ens_seed}.",
+            reading.name(),
+            match kind {
+                FailureKind::Genuine =>
+                    "A genuine failure: some policy is Lyapunov on this MDP, ζ and c (def3.exists).",
+                FailureKind::Vacuous =>
+                    "A vacuous failure: no policy is Lyapunov on this MDP, ζ and c (def3.exists).",
+                FailureKind::Undecided => "Whether any policy is Lyapunov here is undecided.",
+            }
         ),
         mdp: mdp.clone(),
         dataset: data.to_vec(),
@@ -407,6 +475,21 @@ pub fn refuted(
     method: Method,
     reading: Reading,
 ) -> Option<Instance<f64>> {
+    refuted_as(cfg, mdp, data, ens_seed, seed, method, reading, None).map(|x| x.1)
+}
+
+/// [`refuted`], with the failure's kind, and only of `kind` when one is given.
+#[allow(clippy::too_many_arguments)]
+pub fn refuted_as(
+    cfg: &Prop2Config,
+    mdp: &TabularMdp<f64>,
+    data: &[Sample<f64>],
+    ens_seed: u64,
+    seed: u64,
+    method: Method,
+    reading: Reading,
+    kind: Option<FailureKind>,
+) -> Option<(FailureKind, Instance<f64>)> {
     let run = decide(cfg, mdp, data, ens_seed, seed).ok()?;
     let o = run
         .outcomes
@@ -417,8 +500,8 @@ pub fn refuted(
     }
     run.instances
         .into_iter()
-        .find(|(m, r, _)| *m == method && *r == reading)
-        .map(|x| x.2)
+        .find(|(m, r, k, _)| *m == method && *r == reading && kind.is_none_or(|x| x == *k))
+        .map(|x| (x.2, x.3))
 }
 
 /// The MDP restricted to the states reachable (under any action) from the dataset's states,
@@ -489,7 +572,8 @@ pub fn shrink(
     let p = cfg.problem.draw(seed);
     let es = ensemble_seed(cfg, seed);
     let (mut mdp, mut data) = restrict(&p.mdp, &p.dataset);
-    let mut best = refuted(cfg, &mdp, &data, es, seed, method, reading)?;
+    // Every step keeps the failure's kind: a genuine failure stays genuine.
+    let (kind, mut best) = refuted_as(cfg, &mdp, &data, es, seed, method, reading, None)?;
     loop {
         let mut changed = false;
         let mut i = 0;
@@ -497,7 +581,9 @@ pub fn shrink(
             let mut d2 = data.clone();
             d2.remove(i);
             let (m2, d2) = restrict(&mdp, &d2);
-            if let Some(inst) = refuted(cfg, &m2, &d2, es, seed, method, reading) {
+            if let Some((_, inst)) =
+                refuted_as(cfg, &m2, &d2, es, seed, method, reading, Some(kind))
+            {
                 (mdp, data, best) = (m2, d2, inst);
                 changed = true;
             } else {
@@ -570,12 +656,24 @@ pub fn run(cfg: &Prop2Config, progress: &indicatif::ProgressBar) -> Result<Prop2
                     row.support_in_data += 1;
                     bump(&mut row.lyapunov_given_support, o.lyapunov);
                 }
+                if o.lyapunov == Tri::False {
+                    match o.lyapunov_exists {
+                        Tri::True => {
+                            row.genuine += 1;
+                            if o.lyapunov_exists_deterministic == Tri::True {
+                                row.genuine_deterministic += 1;
+                            }
+                        }
+                        Tri::False => row.vacuous += 1,
+                        Tri::Unknown => row.existence_undecided += 1,
+                    }
+                }
             }
         }
-        for (method, reading, inst) in r.instances {
+        for (method, reading, kind, inst) in r.instances {
             let kept = failures
                 .iter()
-                .filter(|f: &&Failure| f.method == method && f.reading == reading)
+                .filter(|f: &&Failure| f.method == method && f.reading == reading && f.kind == kind)
                 .count();
             if kept < cfg.write_failures {
                 let instance = if cfg.shrink {
@@ -587,6 +685,7 @@ pub fn run(cfg: &Prop2Config, progress: &indicatif::ProgressBar) -> Result<Prop2
                     seed: r.seed,
                     method,
                     reading,
+                    kind,
                     instance,
                 });
             }
@@ -608,13 +707,13 @@ impl Prop2Report {
         let t = |c: &[usize; 3]| format!("{} / {} / {}", c[0], c[1], c[2]);
         let mut out = String::new();
         out.push_str(
-            "| method | ζ read as | instances | converged / not / undefined | Def. 3 (1) | Def. 3 (2) | Lyapunov | reliable (Def. 2) | supp π ⊆ supp π̂_β | Lyapunov, given supp |\n",
+            "| method | ζ read as | instances | converged / not / undefined | Def. 3 (1) | Def. 3 (2) | Lyapunov | not Lyapunov: genuine / vacuous / undecided | reliable (Def. 2) | supp π ⊆ supp π̂_β | Lyapunov, given supp |\n",
         );
-        out.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
+        out.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
         for r in &self.rows {
             let runs = format!("{} / {} / {}", r.converged, r.not_converged, r.undefined);
             out.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+                "| {} | {} | {} | {} | {} | {} | {} | {} / {} / {} | {} | {} | {} |\n",
                 r.method,
                 r.reading,
                 r.instances,
@@ -622,16 +721,24 @@ impl Prop2Report {
                 t(&r.cond1),
                 t(&r.cond2),
                 t(&r.lyapunov),
+                r.genuine,
+                r.vacuous,
+                r.existence_undecided,
                 t(&r.reliable),
                 r.support_in_data,
                 t(&r.lyapunov_given_support)
             ));
         }
         out.push_str(&format!(
-            "\nCells are holds / fails / undecided (f64, tolerance {}), over the converged runs. \
-             With ζ read as `ensemble`, LUC's policy is Lyapunov where the baseline's is not on {} \
-             instances, and the reverse on {}.\n",
-            self.config.tolerance, self.luc_only, self.baseline_only
+            "\nCells are holds / fails / undecided (f64, tolerance {}), over the converged runs ({:?} \
+             policies). A policy that is not Lyapunov is a *genuine* failure when some policy is \
+             Lyapunov on the same MDP, ζ and c (`def3.exists`, every stationary policy), and a \
+             *vacuous* one when none is. With ζ read as `ensemble`, LUC's policy is Lyapunov where \
+             the baseline's is not on {} instances, and the reverse on {}.\n",
+            self.config.tolerance,
+            self.config.estimation.policy,
+            self.luc_only,
+            self.baseline_only
         ));
         out
     }

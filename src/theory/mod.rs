@@ -6,6 +6,7 @@
 //! | Def. 1, reliable region `G_f(π) = {s : ζ_f(s,π) ≤ c}` (Eq. 2) | [`region`] |
 //! | Def. 2, reliable policy | [`reliable`] |
 //! | Def. 3, Lyapunov policy (Eq. 3) | [`lyapunov`] |
+//! | Def. 3: does any policy satisfy it? | [`lyapunov_exists`] |
 //! | Thm. 1, Lyapunov ⇒ reliable (App. A.1, Eq. 13) | [`thm1`] |
 //! | Lemma 2, the telescoping identity (Eq. 29–32) | [`lemma2`] |
 //! | Prop. 3, the one-step bound on the trajectory sum (Eq. 72–81) | [`prop3`] |
@@ -13,6 +14,7 @@
 
 pub mod lemma2;
 pub mod lyapunov;
+pub mod lyapunov_exists;
 pub mod prop1;
 pub mod prop3;
 pub mod region;
