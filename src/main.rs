@@ -175,6 +175,13 @@ enum Command {
         /// Which LUC penalty: eq8 (default) or eq5.
         #[arg(long, value_enum)]
         penalty: Option<PenaltyArg>,
+        /// What happens at pairs not in D: floor (default, PBRL's OOD penalty) or frozen (never
+        /// updated, they keep f₀).
+        #[arg(long, value_enum)]
+        unlogged: Option<UnloggedArg>,
+        /// f₀, the initial value of every pair (default 0).
+        #[arg(long, allow_negative_numbers = true)]
+        f0: Option<f64>,
         /// How π is read off f.
         #[arg(long, value_enum)]
         policy: Option<PolicyArg>,
@@ -415,6 +422,14 @@ enum MethodArg {
 enum PenaltyArg {
     Eq8,
     Eq5,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum UnloggedArg {
+    /// PBRL's OOD penalty at the policy's pairs outside D, down to the floor.
+    Floor,
+    /// Pairs outside D are never updated and keep f₀ (the paper's model-free algorithm).
+    Frozen,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -924,6 +939,8 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
             beta_hat,
             beta,
             penalty,
+            unlogged,
+            f0,
             policy,
             temperature,
             print_config,
@@ -931,7 +948,7 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
             format,
             output,
         } => {
-            use luc::solve::luc::{EstimationConfig, LucPenalty, Method};
+            use luc::solve::luc::{EstimationConfig, LucPenalty, Method, Unlogged};
             let mut cfg: EstimationConfig = read_config(config.as_deref())?;
             cfg.method = match method {
                 MethodArg::Luc => Method::Luc,
@@ -948,6 +965,18 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
                     PenaltyArg::Eq8 => LucPenalty::Eq8,
                     PenaltyArg::Eq5 => LucPenalty::Eq5,
                 };
+            }
+            if let Some(u) = unlogged {
+                cfg.unlogged = match u {
+                    UnloggedArg::Floor => Unlogged::Floor,
+                    UnloggedArg::Frozen => Unlogged::Frozen,
+                };
+            }
+            if let Some(v) = f0 {
+                if !v.is_finite() {
+                    anyhow::bail!("--f0: {v} must be a finite number");
+                }
+                cfg.f0 = v;
             }
             cfg.policy = policy_form(policy, temperature, cfg.policy)?;
             if print_config {
@@ -1260,9 +1289,9 @@ fn solve_induced<S: luc::num::Scalar>(
             msg += &match fp.fixed_points.as_slice() {
                 [] => format!(
                     "; no deterministic policy is a fixed point of the greedy step (all {} checked: \
-                     the penalised evaluation of each, from f₀ = 0, is maximised elsewhere), so the greedy \
+                     the penalised evaluation of each, from f₀ = {}, is maximised elsewhere), so the greedy \
                      iteration has no deterministic policy to converge to",
-                    fp.policies_checked
+                    fp.policies_checked, cfg.f0
                 ),
                 fps => format!(
                     "; {} of the {} deterministic policies are fixed points of the greedy step (first: {})",

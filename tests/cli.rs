@@ -639,6 +639,86 @@ fn solve_writes_the_induced_policy() {
     expect_code(&o, 0, "temperature is ignored with an explicit greedy");
 }
 
+/// `luc solve --unlogged frozen --f0 …`: pairs outside D keep f₀. On `figure1-offline` with a
+/// large f₀ the greedy LUC choice at the start flips from `fast` to `safe` across
+/// β̂ = 280/27 ≈ 10.3704 at β = 1 (the closed form on theory/teach/figure1-offline.md); a config
+/// file with the same fields does the same; `floor` with f₀ = 0 is the default, bit for bit; bad
+/// values exit 2 naming the option.
+#[test]
+fn solve_with_frozen_unlogged_pairs() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = [
+        "solve",
+        "figure1-offline",
+        "--method",
+        "luc",
+        "--beta",
+        "1",
+        "--policy",
+        "greedy",
+    ];
+    let start = |extra: &[&str]| {
+        let mut args = base.to_vec();
+        args.extend_from_slice(extra);
+        let o = luc(&args);
+        expect_code(&o, 0, &format!("{extra:?}"));
+        (json_of(&o)["policy"][0].clone(), stdout(&o))
+    };
+    let flag = ["--unlogged", "frozen", "--f0", "100"];
+    let (below, _) = start(&[&flag[..], &["--beta-hat", "10.37"]].concat());
+    let (above, by_flags) = start(&[&flag[..], &["--beta-hat", "10.371"]].concat());
+    assert_eq!(below, serde_json::json!(["0", "1"]), "fast below 280/27");
+    assert_eq!(above, serde_json::json!(["1", "0"]), "safe above 280/27");
+    assert!(by_flags.contains("unlogged Frozen, f₀ = 100"), "{by_flags}");
+    // The default reading (floor, f₀ = 0) takes `safe` there.
+    let (default, _) = start(&["--beta-hat", "0.85"]);
+    assert_eq!(default, serde_json::json!(["1", "0"]));
+    // A config file does what the flags do.
+    let cfg = dir.path().join("frozen.json");
+    std::fs::write(&cfg, r#"{"unlogged": "frozen", "f0": 100}"#).unwrap();
+    let (_, by_file) = start(&["--config", cfg.to_str().unwrap(), "--beta-hat", "10.371"]);
+    assert_eq!(by_file, by_flags);
+    std::fs::write(&cfg, r#"{"unlogged": "frozen"}"#).unwrap();
+    let (_, by_file) = start(&["--config", cfg.to_str().unwrap(), "--beta-hat", "0.85"]);
+    let (_, by_flag) = start(&["--unlogged", "frozen", "--beta-hat", "0.85"]);
+    assert_eq!(by_file, by_flag);
+    // Explicit defaults change nothing, not even the description.
+    let (_, plain) = start(&["--beta-hat", "0.85"]);
+    let (_, explicit) = start(&["--beta-hat", "0.85", "--unlogged", "floor", "--f0", "0"]);
+    assert_eq!(plain, explicit);
+    let o = luc(&["solve", "figure1-offline", "--print-config"]);
+    let printed = json_of(&o);
+    assert_eq!(printed["unlogged"], "floor");
+    assert_eq!(printed["f0"], 0.0);
+    // Bad values: exit 2, naming the option.
+    for (args, name) in [
+        (&["--f0", "nan"][..], "--f0"),
+        (&["--f0", "inf"], "--f0"),
+        (&["--f0", "lots"], "--f0"),
+        (&["--unlogged", "frozn"], "--unlogged"),
+    ] {
+        let mut a = vec!["solve", "figure1-offline"];
+        a.extend_from_slice(args);
+        let o = luc(&a);
+        expect_code(&o, 2, &format!("{args:?}"));
+        assert!(stderr(&o).contains(name), "{args:?}: {}", stderr(&o));
+    }
+    for (text, name) in [
+        (r#"{"unlogged": "frozn"}"#, "unlogged"),
+        (r#"{"f0": "x"}"#, "f0"),
+    ] {
+        std::fs::write(&cfg, text).unwrap();
+        let o = luc(&[
+            "solve",
+            "figure1-offline",
+            "--config",
+            cfg.to_str().unwrap(),
+        ]);
+        expect_code(&o, 2, text);
+        assert!(stderr(&o).contains(name), "{text}: {}", stderr(&o));
+    }
+}
+
 #[test]
 fn lp_certificate_verifies_and_an_altered_dual_is_rejected() {
     let dir = tempfile::tempdir().unwrap();

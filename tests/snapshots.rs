@@ -165,3 +165,128 @@ fn figure1_offline_story() {
         insta::assert_snapshot!(format!("figure1-offline-{name}"), md);
     }
 }
+
+/// How LUC's choice at `start` on `figure1-offline` depends on what the estimation does at the
+/// pairs outside D (`theory/teach/figure1-offline.md`, "The pairs outside D"), decided exactly
+/// (`greedy_fixed_point_intervals`: the penalised evaluation of every deterministic policy solved
+/// in rationals, its greedy margins affine in β̂) and cross-checked against the f64 iteration.
+/// The closed forms are derived by hand on the page.
+#[test]
+fn figure1_offline_unlogged_readings() {
+    use luc::mdp::fixture::AnyInstance;
+    use luc::num::Rational;
+    use luc::solve::PolicyForm;
+    use luc::solve::luc::{
+        EstimationConfig, Method, Unlogged, estimate_instance, greedy_fixed_point_intervals,
+    };
+    let text = luc::examples::get("figure1-offline").unwrap();
+    let AnyInstance::Exact(inst) =
+        fixture::parse(text, "figure1-offline", "figure1-offline").unwrap()
+    else {
+        panic!("figure1-offline should be exact")
+    };
+    let q = |p: i64, d: i64| Rational::new(p.into(), d.into());
+    let (start, road) = (0, 1);
+    let (safe, fast) = (0, 1);
+    let cfg = |method, beta: f64, unlogged, f0: f64| EstimationConfig {
+        method,
+        beta,
+        unlogged,
+        f0,
+        policy: PolicyForm::Greedy,
+        ..Default::default()
+    };
+    // The f64 iteration's action at the start (None: no converged policy).
+    let run = |c: &EstimationConfig, beta_hat: f64| {
+        let e = estimate_instance(
+            &inst,
+            &EstimationConfig {
+                beta_hat,
+                ..c.clone()
+            },
+        )
+        .unwrap();
+        (e.convergence.status == luc::solve::Status::Converged)
+            .then(|| e.policy.unwrap())
+            .map(|p| if p.probs[fast] == 1.0 { fast } else { safe })
+    };
+
+    // Frozen (the paper's algorithm). With road and shortcut on their unlogged `fast`, both
+    // branches at the start continue with γ f₀, so the start prefers `safe` iff
+    // 15/2 − 1/2 < β̂ (βγ·3/4 − (1−β)/2), i.e. β̂ > 280/(47β − 20), whatever f₀.
+    for (bp, bq) in [(1, 1), (1, 2), (3, 4)] {
+        let beta = bp as f64 / bq as f64;
+        let switch = q(280 * bq, 47 * bp - 20 * bq);
+        for f0 in [0.0, 100.0] {
+            let c = cfg(Method::Luc, beta, Unlogged::Frozen, f0);
+            let iv = greedy_fixed_point_intervals(&inst, &c, 1 << 16).unwrap();
+            let fixed: Vec<_> = iv.iter().filter(|x| x.interval.is_some()).collect();
+            let safe_lo = fixed
+                .iter()
+                .filter(|x| x.policy[start] == safe)
+                .map(|x| x.interval.as_ref().unwrap())
+                .inspect(|i| assert!(!i.lo_included && i.hi.is_none(), "{i:?}"))
+                .map(|i| i.lo.clone())
+                .min();
+            assert_eq!(safe_lo, Some(switch.clone()), "β = {beta}, f₀ = {f0}");
+            let fast_hi = fixed
+                .iter()
+                .filter(|x| x.policy[start] == fast)
+                .map(|x| x.interval.as_ref().unwrap().hi.clone().unwrap())
+                .max()
+                .unwrap();
+            if f0 == 100.0 {
+                // Large f₀: every unlogged pair outranks the data, one fixed point on each side.
+                assert_eq!(fixed.len(), 2, "β = {beta}");
+                assert_eq!(fast_hi, switch, "β = {beta}");
+            } else if (bp, bq) == (1, 1) {
+                // f₀ = 0: the road keeps its safe loop (1/2 + γ(15/2 − γ(3/4)β̂) > 0) up to
+                // 2900/243, so both kinds of fixed point exist on (280/27, 2900/243).
+                assert_eq!(fast_hi, q(2900, 243));
+            }
+            let s = luc::num::rational_to_f64(&switch);
+            assert_eq!(run(&c, s - 0.01), Some(fast), "β = {beta}, f₀ = {f0}");
+            let above = if f0 == 0.0 {
+                luc::num::rational_to_f64(&fast_hi)
+            } else {
+                s
+            };
+            assert_eq!(run(&c, above + 0.01), Some(safe), "β = {beta}, f₀ = {f0}");
+        }
+    }
+
+    // Floor (the default) with f₀ = 0, on the all-`safe` policy (whose values involve no unlogged
+    // pair): the start's margin of `safe` over `fast` vanishes at 3.4/(3.775 + β/2) for LUC and
+    // 3.4/3.775 for the baseline (the page's hand estimate, made exact).
+    let all_safe = vec![safe; 4];
+    for (method, beta, root) in [
+        (Method::Luc, 1.0, q(136, 171)),
+        (Method::Baseline, 1.0, q(136, 151)),
+    ] {
+        let c = cfg(method, beta, Unlogged::Floor, 0.0);
+        let iv = greedy_fixed_point_intervals(&inst, &c, 1 << 16).unwrap();
+        let pi = iv.iter().find(|x| x.policy == all_safe).unwrap();
+        let m = pi.margin(start, fast).unwrap();
+        assert_eq!(m.root.as_ref(), Some(&root), "{method:?}");
+        assert!(m.slope > q(0, 1), "{method:?}: `safe` gains with β̂");
+    }
+    let c = cfg(Method::Baseline, 0.5, Unlogged::Floor, 0.0);
+    assert_eq!(run(&c, 136.0 / 151.0 - 0.01), Some(fast));
+    assert_eq!(run(&c, 136.0 / 151.0 + 0.01), Some(safe));
+
+    // Floor with a large f₀: `road --fast-->` has ζ = 0, so the OOD penalty never moves it from
+    // f₀ and the road leaves its loop; the start then prefers `safe` (towards the road's γ f₀)
+    // at every β̂ ≥ 0: its margin is positive at 0 and does not decrease.
+    let c = cfg(Method::Luc, 1.0, Unlogged::Floor, 100.0);
+    let iv = greedy_fixed_point_intervals(&inst, &c, 1 << 16).unwrap();
+    let pi = iv
+        .iter()
+        .find(|x| x.policy == [safe, fast, safe, safe])
+        .unwrap();
+    let m = pi.margin(start, fast).unwrap();
+    assert!(m.at_zero > q(0, 1) && m.slope >= q(0, 1), "{m:?}");
+    assert!(pi.margin(road, safe).unwrap().at_zero > q(0, 1));
+    for bh in [0.0, 0.5, 0.85, 1.5, 15.0] {
+        assert_eq!(run(&c, bh), Some(safe), "β̂ = {bh}");
+    }
+}

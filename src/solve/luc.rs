@@ -1,7 +1,8 @@
 //! Offline value estimation on a tabular dataset: the LUC estimation of the paper's Eq. 5–8 and
 //! the one-step-pessimistic baseline it is compared with, sharing everything but the penalty.
 //!
-//! Both iterate, from `f_0 = 0`, with `π_k` read off `f_k` by a [`PolicyForm`] ("π ∝ f"):
+//! Both iterate, from `f_0 = f₀` everywhere (`f0`, default 0), with `π_k` read off `f_k` by a
+//! [`PolicyForm`] ("π ∝ f"):
 //!
 //! * at pairs `(s,a)` in D, a penalised empirical backup
 //!   `f_{k+1}(s,a) = r̂(s,a) + γ E_{s'~P̂} E_{a'~π_k} f_k(s',a') − β̂ · pen_k(s,a)`, where
@@ -13,10 +14,13 @@
 //!
 //!   Eq. 6 as printed only subtracts (`f ← f − β̂ E L`); the evident intent, implemented here, is
 //!   the penalised Bellman backup (the paper, Sec. 4.2, Eq. 6 and the text around it);
-//! * at pairs not in D that the policy takes (`π_k(a|s) > 0`), PBRL's OOD penalty:
-//!   `f_{k+1}(s,a) = max(f_k(s,a) − β_ood ζ(s,a), floor)`, the floor being a lower bound of every
-//!   penalised return, `(min(0, min r̂) − β̂(1+β) max ζ)/(1−γ)` by default; other pairs keep
-//!   their value.
+//! * at pairs not in D, one of two readings ([`Unlogged`]):
+//!   - `floor` (the default): at the pairs the policy takes (`π_k(a|s) > 0`), PBRL's OOD penalty
+//!     `f_{k+1}(s,a) = max(f_k(s,a) − β_ood ζ(s,a), floor)`, the floor being a lower bound of
+//!     every penalised return, `(min(0, min r̂) − β̂(1+β) max ζ)/(1−γ)` by default; other pairs
+//!     keep their value;
+//!   - `frozen`: the paper's model-free algorithm (Eq. 6 and Eq. 10 update only tuples sampled
+//!     from D; Algorithm 1): a pair not in D is never updated and keeps `f₀` forever.
 //!
 //! The iteration stops when `‖f_{k+1} − f_k‖_∞ ≤ tolerance`, or after `max_iterations` (reported as
 //! not converged: the softmax policy operator is not a contraction in general), or when a value
@@ -52,6 +56,18 @@ pub enum LucPenalty {
     Eq5,
 }
 
+/// What the estimation does at pairs `(s,a)` not in D (`N(s,a) = 0`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Unlogged {
+    /// PBRL's OOD penalty at the pairs the current policy takes, down to `ood_floor`.
+    #[default]
+    Floor,
+    /// Never updated: the pair keeps its initial value `f0` (the paper's model-free algorithm,
+    /// whose updates, Eq. 6 and Eq. 10, run on tuples of D only).
+    Frozen,
+}
+
 /// Every hyperparameter of the estimation, with its default.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -67,6 +83,11 @@ pub struct EstimationConfig {
     /// The floor of the OOD penalty; default (`null`) `(min(0, min r̂) − β̂(1+β) max ζ)/(1−γ)`, a
     /// lower bound of every penalised return (PBRL's clip is `0`).
     pub ood_floor: Option<f64>,
+    /// What happens at pairs not in D: `floor` (default) or `frozen`.
+    pub unlogged: Unlogged,
+    /// `f₀`, the initial value of every pair (and, with `frozen`, the value of every pair not in
+    /// D). Default 0.
+    pub f0: f64,
     /// π ∝ f: softmax with temperature τ (default τ = 0.1), greedy, or proportional.
     pub policy: PolicyForm,
     /// Default 1e-10.
@@ -84,6 +105,8 @@ impl Default for EstimationConfig {
             penalty: LucPenalty::Eq8,
             beta_ood: 1.0,
             ood_floor: None,
+            unlogged: Unlogged::Floor,
+            f0: 0.0,
             policy: PolicyForm::default(),
             tolerance: 1e-10,
             max_iterations: 10_000,
@@ -121,6 +144,9 @@ impl EstimationConfig {
             && !f.is_finite()
         {
             return Err(Error::Usage(format!("ood_floor: {f} must be finite")));
+        }
+        if !self.f0.is_finite() {
+            return Err(Error::Usage(format!("f0: {} must be finite", self.f0)));
         }
         if self.max_iterations == 0 {
             return Err(Error::Usage("max_iterations: must be at least 1".into()));
@@ -247,7 +273,7 @@ fn iterate(
     let floor = cfg
         .ood_floor
         .unwrap_or_else(|| default_floor(&model, zeta, gamma, cfg));
-    let mut f = vec![0.0; n * m];
+    let mut f = vec![cfg.f0; n * m];
     let mut next = vec![0.0; n * m];
     let mut v = vec![0.0; n];
     let mut residual = f64::INFINITY;
@@ -262,7 +288,8 @@ fn iterate(
         },
     };
     for it in 1..=cfg.max_iterations {
-        // π_0 is uniform for every form (f_0 = 0; "π ∝ f" is undefined at f = 0).
+        // π_0 is uniform for every form: f_0 is the constant f₀, which every form maps to the
+        // uniform policy ("π ∝ f" is undefined at a constant ≤ 0; uniform by convention there).
         let pi = match if let Some(p) = fixed {
             Ok(p.clone())
         } else if it == 1 {
@@ -293,9 +320,10 @@ fn iterate(
                         &model.expect(k, &zpi),
                     );
                     backup - cfg.beta_hat * pen
-                } else if *pi.prob(s, a) > 0.0 {
+                } else if cfg.unlogged == Unlogged::Floor && *pi.prob(s, a) > 0.0 {
                     (f[k] - cfg.beta_ood * zeta[k]).max(floor.min(f[k]))
                 } else {
+                    // Not taken (floor), or never updated (frozen: still f₀).
                     f[k]
                 };
             }
@@ -417,10 +445,17 @@ pub fn induce<S: Scalar>(
         Method::Luc => "LUC",
         Method::Baseline => "baseline",
     };
+    // The unlogged reading and f₀ are named only when they are not the defaults, so that the
+    // default description is unchanged.
+    let unlogged = if cfg.unlogged == Unlogged::Floor && cfg.f0 == 0.0 {
+        String::new()
+    } else {
+        format!(", unlogged {:?}, f₀ = {}", cfg.unlogged, cfg.f0)
+    };
     let describe = |d: &str| {
         format!(
             "{d} [Policy induced by the {method} estimation ({:?} after {} sweeps, residual {:.1e}); \
-             β̂ = {}, β = {}, penalty {:?}, policy {:?}.]",
+             β̂ = {}, β = {}, penalty {:?}, policy {:?}{unlogged}.]",
             est.convergence.status,
             est.convergence.iterations,
             est.convergence.residual,
@@ -460,7 +495,7 @@ pub struct GreedyFixedPoints {
     pub enumerated: bool,
     pub policies_checked: usize,
     /// The deterministic policies π (an action per state) whose penalised evaluation `f_π`
-    /// (from `f₀ = 0`, as the iteration starts) is strictly maximised by π at every state, so that
+    /// (from `f₀`, as the iteration starts) is strictly maximised by π at every state, so that
     /// the greedy step maps `f_π` to itself.
     pub fixed_points: Vec<Vec<usize>>,
 }
@@ -516,6 +551,284 @@ pub fn greedy_fixed_points<S: Scalar>(
         policies_checked: total,
         fixed_points,
     })
+}
+
+/// The fixed point of the penalised policy evaluation of [`evaluate`] at β̂ = `beta_hat` for a
+/// fixed policy, solved as one linear system in the instance's arithmetic (exact for rationals,
+/// with [`linear_solve`](super::linear_solve)) instead of iterated:
+///
+/// * at a pair of D: `f(s,a) = r̂(s,a) + γ E_{s'~P̂} E_{a'~π} f(s',a') − β̂ pen(s,a)`;
+/// * at a pair not in D, the value the iteration from `f₀` reaches and keeps: `frozen`, `f₀`;
+///   `floor`, `min(f₀, floor)` if π takes the pair and `β_ood ζ(s,a) > 0` (it is pushed down by
+///   `β_ood ζ` a sweep until the floor), else `f₀`.
+///
+/// `cfg`'s f64 hyperparameters are read as the dyadic rationals they are. `None` when the
+/// system is singular (it is not for γ < 1).
+pub fn evaluate_exact<S: Scalar>(
+    inst: &Instance<S>,
+    policy: &Policy<S>,
+    cfg: &EstimationConfig,
+    beta_hat: &S,
+) -> Result<Option<Vec<S>>> {
+    cfg.validate()?;
+    let (n, m) = (inst.mdp.n_states, inst.mdp.n_actions);
+    if policy.n_actions != m || policy.probs.len() != n * m {
+        return Err(Error::Usage(format!(
+            "the policy is for {} pairs, expected {n} × {m}",
+            policy.probs.len()
+        )));
+    }
+    let x = |v: f64| S::from_num(&crate::num::Num::Float(v));
+    let gamma = inst.mdp.gamma.clone();
+    let beta = x(cfg.beta);
+    let model = EmpiricalModel::new(n, m, &inst.dataset);
+    // r̂ in the instance's arithmetic (the model's mean reward is f64).
+    let mut rsum = vec![S::zero(); n * m];
+    for t in &inst.dataset {
+        rsum[t.s * m + t.a] += &t.r;
+    }
+    let rhat = |k: usize| rsum[k].clone() / S::from_u64(model.count[k]);
+    let expect = |k: usize, g: &[S]| -> S {
+        let mut e = S::zero();
+        for &(t, c) in &model.next[k] {
+            e += &(S::from_u64(c) * g[t].clone());
+        }
+        e / S::from_u64(model.count[k])
+    };
+    let floor = match cfg.ood_floor {
+        Some(v) => x(v),
+        None => {
+            let mut rmin = S::zero();
+            for k in (0..n * m).filter(|&k| model.count[k] > 0) {
+                let r = rhat(k);
+                if r < rmin {
+                    rmin = r;
+                }
+            }
+            let zmax = inst.zeta.iter().cloned().fold(S::zero(), S::max_of);
+            (rmin - beta_hat.clone() * (S::one() + beta.clone()) * zmax)
+                / (S::one() - gamma.clone())
+        }
+    };
+    let f0 = x(cfg.f0);
+    let zpi = zeta_pi(policy, &inst.zeta, n);
+    let mut a_mat = vec![vec![S::zero(); n * m]; n * m];
+    let mut b = vec![S::zero(); n * m];
+    for s in 0..n {
+        for a in 0..m {
+            let k = s * m + a;
+            a_mat[k][k] = S::one();
+            if model.count[k] > 0 {
+                for &(t, c) in &model.next[k] {
+                    let p = S::from_u64(c) / S::from_u64(model.count[k]);
+                    for a2 in policy.support(t) {
+                        let j = t * m + a2;
+                        a_mat[k][j] = a_mat[k][j].clone()
+                            - gamma.clone() * p.clone() * policy.prob(t, a2).clone();
+                    }
+                }
+                let pen = penalty(
+                    cfg.method,
+                    cfg.penalty,
+                    &beta,
+                    &gamma,
+                    &inst.zeta[k],
+                    &zpi[s],
+                    &expect(k, &zpi),
+                );
+                b[k] = rhat(k) - beta_hat.clone() * pen;
+            } else {
+                let pushed = cfg.unlogged == Unlogged::Floor
+                    && policy.in_support(s, a)
+                    && x(cfg.beta_ood) * inst.zeta[k].clone() > S::zero();
+                b[k] = if pushed && floor < f0 {
+                    floor.clone()
+                } else {
+                    f0.clone()
+                };
+            }
+        }
+    }
+    Ok(super::linear_solve(a_mat, b))
+}
+
+/// Where one deterministic policy is a strict greedy fixed point, as a function of β̂ ≥ 0 (the
+/// other hyperparameters of the configuration fixed).
+#[derive(Clone, Debug, Serialize)]
+#[serde(bound = "")]
+pub struct FixedPointInterval<S: Scalar> {
+    /// An action per state.
+    pub policy: Vec<usize>,
+    /// One per state and alternative action: the greedy preference of π over it.
+    pub margins: Vec<Margin<S>>,
+    /// The β̂ ≥ 0 at which every margin is positive (π is the strict argmax of `f_π` at every
+    /// state); `None` when there are none.
+    pub interval: Option<BetaHatInterval<S>>,
+}
+
+/// `f_π(s,π(s)) − f_π(s,a) = at_zero + β̂ · slope`, exact; `root` is where it is 0 (`None` when
+/// the slope is 0).
+#[derive(Clone, Debug, Serialize)]
+#[serde(bound = "")]
+pub struct Margin<S: Scalar> {
+    pub state: usize,
+    /// The alternative `a ≠ π(s)`.
+    pub action: usize,
+    #[serde(serialize_with = "crate::num::ser")]
+    pub at_zero: S,
+    #[serde(serialize_with = "crate::num::ser")]
+    pub slope: S,
+    #[serde(serialize_with = "crate::num::ser_opt")]
+    pub root: Option<S>,
+}
+
+impl<S: Scalar> FixedPointInterval<S> {
+    /// The margin of π at `state` over `action`.
+    pub fn margin(&self, state: usize, action: usize) -> Option<&Margin<S>> {
+        self.margins
+            .iter()
+            .find(|x| x.state == state && x.action == action)
+    }
+}
+
+/// An interval of β̂ (see [`FixedPointInterval`]).
+#[derive(Clone, Debug, Serialize)]
+#[serde(bound = "")]
+pub struct BetaHatInterval<S: Scalar> {
+    #[serde(serialize_with = "crate::num::ser")]
+    pub lo: S,
+    pub lo_included: bool,
+    #[serde(serialize_with = "crate::num::ser_opt")]
+    pub hi: Option<S>,
+}
+
+/// For every deterministic policy π (`|A|^|S| ≤ limit`), the β̂ ≥ 0 at which π is a strict
+/// greedy fixed point of the estimation of `cfg`: `f_π(s,π(s)) > f_π(s,a)` for every state and
+/// `a ≠ π(s)`, with `f_π` the penalised evaluation of [`evaluate_exact`].
+///
+/// `f_π` is affine in β̂: the backup's right-hand side `r̂ − β̂ pen` is, and so is the value at a
+/// pair not in D whenever it is `f₀`, a given `ood_floor`, or the default floor (affine in β̂)
+/// for every β̂ ≥ 0, i.e. when `frozen`, `ood_floor` is given, `β_ood = 0`, or
+/// `f₀ ≥ min(0, min r̂)/(1−γ)` (the default floor at β̂ = 0, the largest it gets). Otherwise
+/// `min(f₀, floor)` has a kink and this is refused. So each difference `f_π(s,π(s)) − f_π(s,a)`
+/// is affine, found exactly from the evaluations at β̂ = 0 and β̂ = 1 (checked against β̂ = 2),
+/// and each inequality gives a half-line with an exact end, `−d(0)/(d(1) − d(0))`.
+///
+/// With `floor`, a pair not in D that π does not take is valued at `f₀` here (as
+/// [`greedy_fixed_points`] does); the iteration may have pushed it lower while an earlier
+/// policy took it, so a policy can be a limit of the iteration outside its interval (never the
+/// other way round at the pairs of D). With `frozen` that history does not exist.
+pub fn greedy_fixed_point_intervals<S: Scalar>(
+    inst: &Instance<S>,
+    cfg: &EstimationConfig,
+    limit: usize,
+) -> Result<Vec<FixedPointInterval<S>>> {
+    let (n, m) = (inst.mdp.n_states, inst.mdp.n_actions);
+    let gamma = inst.mdp.gamma.as_f64();
+    let model = EmpiricalModel::new(n, m, &inst.dataset);
+    let rmin = (0..n * m)
+        .filter(|&k| model.count[k] > 0)
+        .map(|k| model.reward[k])
+        .fold(0.0, f64::min);
+    let affine = cfg.unlogged == Unlogged::Frozen
+        || cfg.ood_floor.is_some()
+        || cfg.beta_ood == 0.0
+        || cfg.f0 >= rmin / (1.0 - gamma);
+    if !affine {
+        return Err(Error::Unsupported(format!(
+            "f₀ = {} is below the default floor at β̂ = 0: the value at the policy's pairs outside D, \
+             min(f₀, floor), is not affine in β̂",
+            cfg.f0
+        )));
+    }
+    let Some(total) = (0..n).try_fold(1usize, |acc, _| acc.checked_mul(m).filter(|&t| t <= limit))
+    else {
+        return Err(Error::Unsupported(format!(
+            "|A|^|S| = {m}^{n} deterministic policies is past the limit {limit}"
+        )));
+    };
+    let singular = || Error::Unsupported("the penalised evaluation is singular".into());
+    let two = S::one() + S::one();
+    let mut out = Vec::with_capacity(total);
+    let mut actions = vec![0usize; n];
+    for _ in 0..total {
+        let pi = Policy::<S>::deterministic(m, &actions);
+        let f_at =
+            |bh: &S| -> Result<Vec<S>> { evaluate_exact(inst, &pi, cfg, bh)?.ok_or_else(singular) };
+        let f0 = f_at(&S::zero())?;
+        let f1 = f_at(&S::one())?;
+        let f2 = f_at(&two)?;
+        let slope: Vec<S> = f1
+            .iter()
+            .zip(&f0)
+            .map(|(a, b)| a.clone() - b.clone())
+            .collect();
+        for k in 0..n * m {
+            let line = f0[k].clone() + two.clone() * slope[k].clone();
+            if line.identity_eq(&f2[k], 1e-9) != crate::num::Tri::True {
+                return Err(Error::Unsupported(format!(
+                    "internal: f_π at pair {k} is not affine in β̂ ({} at β̂ = 2, the line gives {})",
+                    f2[k].show(),
+                    line.show()
+                )));
+            }
+        }
+        let (mut lo, mut lo_included, mut hi): (S, bool, Option<S>) = (S::zero(), true, None);
+        let mut empty = false;
+        let mut margins = Vec::new();
+        for s in 0..n {
+            let p = s * m + actions[s];
+            for a in (0..m).filter(|&a| a != actions[s]) {
+                let k = s * m + a;
+                let d0 = f0[p].clone() - f0[k].clone();
+                let dd = slope[p].clone() - slope[k].clone();
+                let root = if dd == S::zero() {
+                    empty |= d0 <= S::zero();
+                    None
+                } else {
+                    let root = -d0.clone() / dd.clone();
+                    if dd > S::zero() {
+                        // d > 0 ⇔ β̂ > root.
+                        if root > lo || (root == lo && lo_included) {
+                            lo = root.clone();
+                            lo_included = false;
+                        }
+                    } else if hi.as_ref().is_none_or(|h| root < *h) {
+                        // d > 0 ⇔ β̂ < root.
+                        hi = Some(root.clone());
+                    }
+                    Some(root)
+                };
+                margins.push(Margin {
+                    state: s,
+                    action: a,
+                    at_zero: d0,
+                    slope: dd,
+                    root,
+                });
+            }
+        }
+        if let Some(h) = &hi {
+            empty |= *h <= lo;
+        }
+        out.push(FixedPointInterval {
+            policy: actions.clone(),
+            margins,
+            interval: (!empty).then_some(BetaHatInterval {
+                lo,
+                lo_included,
+                hi,
+            }),
+        });
+        for a in actions.iter_mut() {
+            *a += 1;
+            if *a < m {
+                break;
+            }
+            *a = 0;
+        }
+    }
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -596,6 +909,70 @@ mod tests {
         };
         let e = estimate(1, 2, 0.5, &data, &zeta, &greedy).unwrap();
         assert!((e.f[1] + 1.0).abs() < 1e-12, "{}", e.f[1]);
+    }
+
+    /// `frozen`: a pair not in D is never updated, whatever the policy does, and keeps `f₀`;
+    /// the pairs of D reach the same fixed point from any `f₀`.
+    #[test]
+    fn frozen_pairs_keep_f0() {
+        let data = vec![sample(0, 0, 1.0, 0)];
+        let zeta = [0.0, 1.0];
+        for f0 in [0.0, -2.5, 7.0] {
+            let cfg = EstimationConfig {
+                unlogged: Unlogged::Frozen,
+                f0,
+                ..Default::default()
+            };
+            let e = estimate(1, 2, 0.5, &data, &zeta, &cfg).unwrap();
+            assert_eq!(e.convergence.status, Status::Converged);
+            assert_eq!(e.f[1], f0, "the unlogged pair");
+            // f(0,0) = 1 + γ E_π f − β̂ pen, with π the greedy-ish softmax over (f(0,0), f0).
+            let pi = e.policy.unwrap();
+            let v = pi.probs[0] * e.f[0] + pi.probs[1] * f0;
+            let zpi = pi.probs[1] * 1.0;
+            let pen = 0.5 * 0.0 + 0.5 * 0.5 * zpi;
+            assert!(
+                (e.f[0] - (1.0 + 0.5 * v - pen)).abs() < 1e-8,
+                "{f0}: {:?}",
+                e.f
+            );
+        }
+        let bad = EstimationConfig {
+            f0: f64::NAN,
+            ..Default::default()
+        };
+        let err = estimate(1, 2, 0.5, &data, &zeta, &bad)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("f0"), "{err}");
+    }
+
+    /// The exact penalised evaluation is the f64 iteration's fixed point (both readings).
+    #[test]
+    fn exact_evaluation_matches_the_iteration() {
+        use crate::mdp::fixture::{AnyInstance, parse};
+        let text = crate::examples::get("figure1-offline").unwrap();
+        let AnyInstance::Exact(inst) = parse(text, "f", "f").unwrap() else {
+            panic!("exact")
+        };
+        let pi = Policy::<crate::num::Rational>::deterministic(2, &[1, 0, 1, 0]);
+        let pf = Policy::<f64>::deterministic(2, &[1, 0, 1, 0]);
+        let fi = inst.to_f64();
+        for (unlogged, f0) in [(Unlogged::Floor, 0.0), (Unlogged::Frozen, 3.0)] {
+            let cfg = EstimationConfig {
+                beta_hat: 0.75,
+                unlogged,
+                f0,
+                ..Default::default()
+            };
+            let bh = crate::num::Rational::new(3.into(), 4.into());
+            let exact = evaluate_exact(&inst, &pi, &cfg, &bh).unwrap().unwrap();
+            let it = evaluate(4, 2, 0.9, &fi.dataset, &fi.zeta, &pf, &cfg).unwrap();
+            assert_eq!(it.convergence.status, Status::Converged);
+            for (a, b) in exact.iter().zip(&it.f) {
+                assert!((a.as_f64() - b).abs() < 1e-8, "{unlogged:?}: {a} vs {b}");
+            }
+        }
     }
 
     #[test]
