@@ -48,6 +48,10 @@ pub const TEACH: &[(&str, &str)] = &[
         "prop2-stochastic",
         include_str!("../fixtures/teach/prop2-stochastic.json"),
     ),
+    (
+        "def3-empirical",
+        include_str!("../fixtures/teach/def3-empirical.json"),
+    ),
 ];
 
 /// The default example of `luc check`.

@@ -7,13 +7,14 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-const CLAIMS: [&str; 11] = [
+const CLAIMS: [&str; 12] = [
     "def1.region",
     "def2.reliable",
     "def2.strong",
     "def3.cond1",
     "def3.cond2",
     "def3.lyapunov",
+    "def3.empirical",
     "thm1.literal",
     "thm1.reachable",
     "lemma2.identity",
@@ -21,7 +22,7 @@ const CLAIMS: [&str; 11] = [
     "prop1.existence",
 ];
 
-const BUILT_IN: [&str; 12] = [
+const BUILT_IN: [&str; 13] = [
     "figure1-lyapunov",
     "figure1-myopic",
     "thm1-gap",
@@ -34,6 +35,7 @@ const BUILT_IN: [&str; 12] = [
     "figure1-offline",
     "linear-elliptical",
     "prop2-stochastic",
+    "def3-empirical",
 ];
 
 fn luc(args: &[&str]) -> Output {

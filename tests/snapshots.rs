@@ -78,6 +78,7 @@ fn teaching_verdicts() {
         ("figure1-offline", Some(true), Some(false), &[]),
         ("linear-elliptical", Some(true), Some(true), &[]),
         ("prop2-stochastic", Some(true), Some(false), &[]),
+        ("def3-empirical", Some(false), Some(false), &[]),
     ];
     for (name, reliable, lyapunov, cex) in expect {
         let text = luc::examples::get(name).unwrap();

@@ -257,6 +257,48 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
         }
     }
 
+    let e = &r.def3_empirical;
+    let _ = writeln!(
+        o,
+        "\nCondition (2) under the empirical model P̂ of D (successors logged in D, App. C.1): {}; \
+         support pairs logged and checked: {}{}.",
+        tri(e.cond2),
+        e.logged_support_pairs,
+        if e.unlogged_support_pairs.is_empty() {
+            String::new()
+        } else {
+            format!(
+                "; not logged (P̂ undefined, nothing checked): {}",
+                e.unlogged_support_pairs
+                    .iter()
+                    .map(|p| format!("(`{}`, `{}`)", sn[p.state], an[p.action]))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        }
+    );
+    if !e.violations.is_empty() {
+        let _ = writeln!(
+            o,
+            "\n| s | â | logged s' | ζ(s',π) | ζ(s,π) | margin |\n|---|---|---|---|---|---|"
+        );
+        for v in e.violations.iter().take(LIST_MAX) {
+            let _ = writeln!(
+                o,
+                "| `{}` | `{}` | `{}` | {} | {} | {} |",
+                sn[v.state],
+                an[v.action],
+                sn[v.successor],
+                v.zeta_next.show(),
+                v.zeta_here.show(),
+                v.margin.show()
+            );
+        }
+        if e.violations.len() > LIST_MAX {
+            let _ = writeln!(o, "\n… and {} more.", e.violations.len() - LIST_MAX);
+        }
+    }
+
     let lit = &r.thm1.implication;
     let _ = writeln!(o, "\n### Thm. 1 — as printed\n");
     if !lit.applicable {

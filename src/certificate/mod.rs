@@ -6,6 +6,7 @@
 //! | `def2.reliable` | Def. 2, π is reliable |
 //! | `def2.strong` | the stronger property `D ⊆ G` and every state reachable from D stays in G |
 //! | `def3.cond1`, `def3.cond2`, `def3.lyapunov` | Def. 3, its conditions and their conjunction |
+//! | `def3.empirical` | Def. 3 (2) under the empirical model `P̂` of D (App. C.1) |
 //! | `thm1.literal` | Thm. 1 as printed; `holds: false` exactly on a counterexample |
 //! | `thm1.reachable` | the proved variant (closed-loop Lyapunov decrease) |
 //! | `lemma2.identity` | Lemma 2 on every prefix up to the horizon |
@@ -21,7 +22,9 @@ use crate::error::{Error, Result};
 use crate::mdp::{Instance, dataset_states};
 use crate::num::{Scalar, Tri};
 use crate::theory::lemma2::{Lemma2Verdict, check_lemma2};
-use crate::theory::lyapunov::{Def3Verdict, check_lyapunov};
+use crate::theory::lyapunov::{
+    Def3EmpiricalVerdict, Def3Verdict, check_cond2_empirical, check_lyapunov,
+};
 use crate::theory::prop1::{Prop1Verdict, check_prop1};
 use crate::theory::prop3::{Prop3Verdict, check_prop3};
 use crate::theory::region::{Region, reliable_region};
@@ -138,6 +141,7 @@ pub struct Report<S: Scalar> {
     pub region: Region<S>,
     pub def2: Def2Verdict<S>,
     pub def3: Def3Verdict<S>,
+    pub def3_empirical: Def3EmpiricalVerdict<S>,
     pub thm1: LiteralVerdict,
     pub thm1_reachable: ReachableVerdict<S>,
     pub lemma2: Lemma2Verdict<S>,
@@ -218,6 +222,7 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
         ));
     }
     let def3 = check_lyapunov(mdp, &inst.policy, &zp, &c, &d, tol);
+    let def3_emp = check_cond2_empirical(mdp.n_states, &inst.policy, &zp, &inst.dataset, &d, tol);
     let thm1 = literal(mdp, &def3, &def2, &d);
     let thm1_r = reachable(mdp, &inst.policy, &zp, &def2, &d, tol);
     let horizon = inst.horizon.unwrap_or(settings.horizon);
@@ -326,6 +331,45 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
             json!({ "cond1": def3.cond1, "cond2": def3.cond2 }),
         )),
     );
+    // Def. 3 (2) as the offline agent can check it: successors from D's tuples, not from P.
+    let model = crate::solve::EmpiricalModel::new(mdp.n_states, mdp.n_actions, &inst.dataset);
+    let unseen: Vec<Value> = d
+        .iter()
+        .flat_map(|&s| inst.policy.support(s).map(move |a| (s, a)))
+        .filter(|&(s, a)| model.visited(s, a))
+        .flat_map(|(s, a)| {
+            let logged = &model.next[s * mdp.n_actions + a];
+            mdp.support(s, a)
+                .iter()
+                .map(|&t| t as usize)
+                .filter(|t| !logged.iter().any(|e| e.0 == *t))
+                .map(move |t| json!({ "state": s, "action": a, "successor": t }))
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    let mut emp = Claim::new(
+        "∀ s ∈ D, â ∈ supp π(·|s), s' with N(s,â,s') > 0: ζ_f(s',π) ≤ ζ_f(s,π)",
+        format!(
+            "{reading_d}; Def. 3 (2) with M(s,â) read as supp P̂(·|s,â), the successors D logged \
+             from (s,â): what an offline agent can check (App. C.1). At a support pair with \
+             N(s,â) = 0, P̂ is undefined: read as no successor, so the condition is vacuous there \
+             (listed in unlogged_support_pairs). unseen_successors: supp P successors of logged \
+             support pairs that D never shows, checked by def3.cond2 and not here"
+        ),
+        def3_emp.cond2,
+        json!({
+            "violations": to_value(&def3_emp.violations),
+            "logged_support_pairs": def3_emp.logged_support_pairs,
+            "unlogged_support_pairs": to_value(&def3_emp.unlogged_support_pairs),
+            "unseen_successors": unseen,
+            "lyapunov": def3.cond1.and(def3_emp.cond2),
+        }),
+    );
+    if d.is_empty() || def3_emp.logged_support_pairs == 0 {
+        // No logged support pair: nothing was checked.
+        emp = emp.status("vacuous");
+    }
+    claims.insert("def3.empirical".into(), emp);
     let mut lit = Claim::new(
         "In a deterministic MDP, a Lyapunov policy (Def. 3) is reliable (Def. 2)",
         "as printed; not applicable to stochastic MDPs",
@@ -479,6 +523,7 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
         region: g,
         def2,
         def3,
+        def3_empirical: def3_emp,
         thm1,
         thm1_reachable: thm1_r,
         lemma2,

@@ -3,10 +3,12 @@
 //! (2) `∀ s ∈ D: max_{â ∈ π} ζ_f(M(s,â), π) ≤ ζ_f(s,π)`, M the deterministic transition.
 //!
 //! "â ∈ π" is read as `â ∈ supp π(·|s)`. On a stochastic MDP, `M(s,â)` is read as every
-//! `s' ∈ supp P(·|s,â)` (the support reading, recorded in the verdict).
+//! `s' ∈ supp P(·|s,â)` (the support reading, recorded in the verdict). [`check_cond2_empirical`]
+//! reads (2) under the empirical model `P̂` of D instead (App. C.1).
 
-use crate::mdp::{Policy, TabularMdp};
+use crate::mdp::{Policy, Sample, TabularMdp};
 use crate::num::{Scalar, Tri};
+use crate::solve::EmpiricalModel;
 use serde::Serialize;
 
 /// A state of D where condition (1) fails or is undecided.
@@ -125,5 +127,89 @@ pub fn check_lyapunov<S: Scalar>(
         },
         cond1_violations: v1,
         cond2_violations: v2,
+    }
+}
+
+/// A pair `(s, â)` with `s ∈ D`, `â ∈ supp π(·|s)` and `N(s,â) = 0`: `P̂(·|s,â)` is undefined.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct UnloggedSupportPair {
+    pub state: usize,
+    pub action: usize,
+}
+
+/// Definition 3 (2) as the offline agent can check it: under the support of the empirical model
+/// `P̂` of D instead of the true `P`.
+#[derive(Clone, Debug, Serialize)]
+#[serde(bound = "")]
+pub struct Def3EmpiricalVerdict<S: Scalar> {
+    pub cond2: Tri,
+    /// The triples `(s, â, s')` with `N(s,â,s') > 0` and `ζ(s',π) > ζ(s,π)` (or undecided).
+    pub violations: Vec<Cond2Violation<S>>,
+    /// The support pairs that were logged, and so checked.
+    pub logged_support_pairs: usize,
+    /// The support pairs with no tuple in D: no successor under `P̂`, nothing checked there.
+    pub unlogged_support_pairs: Vec<UnloggedSupportPair>,
+}
+
+/// Definition 3 (2) under the empirical model (Eq. 3, with `M(s,â)` read as every
+/// `s' ∈ supp P̂(·|s,â)`, i.e. `N(s,â,s') > 0`): for every `s ∈ D`, every `â ∈ supp π(·|s)`
+/// and every successor logged from `(s, â)`, `ζ(s',π) ≤ ζ(s,π)`.
+///
+/// This is the form an offline agent can evaluate: it knows D, not `P`. The paper's own
+/// limitation (App. C.1: in stochastic MDPs "with incomplete dataset coverage of transition
+/// outcomes" the method may stray from low-uncertainty regions) is the gap between this and
+/// [`check_lyapunov`]'s (2): a successor in `supp P` that D never shows is not checked here.
+///
+/// Reading at a support pair with `N(s,â) = 0`: `P̂(·|s,â)` is undefined, read as giving no
+/// successor, so the condition is vacuous there; such pairs are listed in
+/// `unlogged_support_pairs` (never silently). With data drawn from `P`,
+/// `supp P̂(·|s,â) ⊆ supp P(·|s,â)`, so this reading is never stricter than the true one.
+pub fn check_cond2_empirical<S: Scalar>(
+    n_states: usize,
+    policy: &Policy<S>,
+    zeta_pi: &[S],
+    dataset: &[Sample<S>],
+    d_states: &[usize],
+    tol: f64,
+) -> Def3EmpiricalVerdict<S> {
+    let m = policy.n_actions;
+    let model = EmpiricalModel::new(n_states, m, dataset);
+    let mut cond2 = Tri::True;
+    let mut violations = Vec::new();
+    let mut logged = 0;
+    let mut unlogged = Vec::new();
+    for &s in d_states {
+        for a in policy.support(s) {
+            let k = s * m + a;
+            if model.count[k] == 0 {
+                unlogged.push(UnloggedSupportPair {
+                    state: s,
+                    action: a,
+                });
+                continue;
+            }
+            logged += 1;
+            for &(t, _) in &model.next[k] {
+                let v = zeta_pi[t].leq(&zeta_pi[s], tol);
+                if v != Tri::True {
+                    violations.push(Cond2Violation {
+                        state: s,
+                        action: a,
+                        successor: t,
+                        zeta_next: zeta_pi[t].clone(),
+                        zeta_here: zeta_pi[s].clone(),
+                        margin: zeta_pi[t].clone() - zeta_pi[s].clone(),
+                        status: v.not(),
+                    });
+                }
+                cond2 = cond2.and(v);
+            }
+        }
+    }
+    Def3EmpiricalVerdict {
+        cond2,
+        violations,
+        logged_support_pairs: logged,
+        unlogged_support_pairs: unlogged,
     }
 }
