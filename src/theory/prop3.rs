@@ -19,7 +19,8 @@
 //!   `ζ(·,π)` is a supermartingale on the states reachable from `s` (`E[ζ(s',π) | s] ≤ ζ(s,π)`
 //!   at each: then `E ζ_T` never rises above `ζ₀`), when `ζ_hi + M/(1−γ) ≤ 0`, or when the state
 //!   distribution repeats exactly (`μ_T = μ_{T'}` makes `b` geometric along each residue class:
-//!   `b_{t+kp} = γ^{kp} b_t`); decided false at a failing `T`; otherwise undecided after
+//!   `b_{t+kp} = γ^{kp} b_t`; in f64 only a point mass counts, since a rounded distribution can
+//!   repeat by rounding alone); decided false at a failing `T`; otherwise undecided after
 //!   [`TIGHT_STEPS`] steps at most, with the reason.
 //!
 //! The distributions are propagated exactly (no sampling; rationals for exact fixtures). A start
@@ -411,7 +412,11 @@ pub fn check_prop3<S: Scalar>(
                 settled = Settled::Margin;
                 break;
             }
-            if track_period && kept + mu.len() <= PERIOD_MEMORY {
+            // In f64 a stochastic distribution can repeat by rounding alone (it converges to a
+            // floating-point fixed point); only a point mass, propagated without rounding,
+            // repeats as a proof.
+            let exact_repeat = S::EXACT || (mu.len() == 1 && mu[0].1 == S::one());
+            if track_period && exact_repeat && kept + mu.len() <= PERIOD_MEMORY {
                 let bucket = seen.entry(dist_hash(&mu)).or_default();
                 if bucket.contains(&mu) {
                     settled = Settled::Periodic;
