@@ -469,6 +469,11 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
                     "decided: it first fails at T = {} from `{}`",
                     f.length, sn[f.state]
                 )
+            } else if p3.complete && p3.bound == Tri::Unknown {
+                format!(
+                    "every T covered, T checked one by one up to {}, but some comparisons are within the f64 tolerance",
+                    p3.longest_checked
+                )
             } else if p3.complete {
                 format!(
                     "decided: T checked one by one up to {}, every later T settled by the limit of the bound",

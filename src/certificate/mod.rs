@@ -451,6 +451,11 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
             "decided: it fails at T = {} from state {}",
             f.length, f.state
         )
+    } else if prop3.complete && prop3.bound == Tri::Unknown {
+        format!(
+            "every T ≥ 1 covered (T checked one by one up to {} from some start), but some comparisons are within the f64 tolerance",
+            prop3.longest_checked
+        )
     } else if prop3.complete {
         format!(
             "decided for every T ≥ 1: T checked one by one up to {} from some start, every later T settled by the limit of the bound (theory/prop3.md)",
