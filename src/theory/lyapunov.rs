@@ -71,23 +71,35 @@ pub fn cond2_at<S: Scalar>(
             continue;
         }
         for &t in mdp.support(s, a) {
-            let t = t as usize;
-            let v = zeta_pi[t].leq(&zeta_pi[s], tol);
-            if v != Tri::True {
-                out.push(Cond2Violation {
-                    state: s,
-                    action: a,
-                    successor: t,
-                    zeta_next: zeta_pi[t].clone(),
-                    zeta_here: zeta_pi[s].clone(),
-                    margin: zeta_pi[t].clone() - zeta_pi[s].clone(),
-                    status: v.not(),
-                });
-            }
-            ok = ok.and(v);
+            ok = ok.and(decrease(zeta_pi, s, a, t as usize, tol, out));
         }
     }
     ok
+}
+
+/// The Lyapunov decrease along one step `s --a--> t`, `ζ(t,π) ≤ ζ(s,π)`; pushes a violation
+/// (or an undecided comparison) and returns the verdict.
+fn decrease<S: Scalar>(
+    zeta_pi: &[S],
+    s: usize,
+    a: usize,
+    t: usize,
+    tol: f64,
+    out: &mut Vec<Cond2Violation<S>>,
+) -> Tri {
+    let v = zeta_pi[t].leq(&zeta_pi[s], tol);
+    if v != Tri::True {
+        out.push(Cond2Violation {
+            state: s,
+            action: a,
+            successor: t,
+            zeta_next: zeta_pi[t].clone(),
+            zeta_here: zeta_pi[s].clone(),
+            margin: zeta_pi[t].clone() - zeta_pi[s].clone(),
+            status: v.not(),
+        });
+    }
+    v
 }
 
 /// Definition 3: conditions (1) and (2) separately, over the dataset states `d_states`.
@@ -190,19 +202,7 @@ pub fn check_cond2_empirical<S: Scalar>(
             }
             logged += 1;
             for &(t, _) in &model.next[k] {
-                let v = zeta_pi[t].leq(&zeta_pi[s], tol);
-                if v != Tri::True {
-                    violations.push(Cond2Violation {
-                        state: s,
-                        action: a,
-                        successor: t,
-                        zeta_next: zeta_pi[t].clone(),
-                        zeta_here: zeta_pi[s].clone(),
-                        margin: zeta_pi[t].clone() - zeta_pi[s].clone(),
-                        status: v.not(),
-                    });
-                }
-                cond2 = cond2.and(v);
+                cond2 = cond2.and(decrease(zeta_pi, s, a, t, tol, &mut violations));
             }
         }
     }
