@@ -429,3 +429,66 @@ fn prop3_tight_limits() {
         }
     }
 }
+
+/// Past the step cap a start with `L < 0` is still decided false, at the `T` the geometric lower
+/// bound names, and that `T` is a real failure: `d0 → x1 → x1`, ζ = 1, 0, γ = 1/2, D = {d0}
+/// (`L = −1`; the bound holds at T = 1 with equality and fails at T = 2). With one step allowed
+/// the certificate says it fails at T = 2, which the uncapped check confirms.
+#[test]
+fn prop3_negative_limit_past_the_cap_is_falsified_at_a_named_t() {
+    let text = r#"{"format":"luc-mdp/1","gamma":"1/2","states":["d0","x1"],"actions":["go"],
+        "next":[["x1"],["x1"]],"dataset":[["d0","go","0","x1"]],"zeta":[["1"],["0"]],
+        "policy":[["1"],["1"]],"threshold":"2"}"#;
+    let inst = match luc::mdp::fixture::parse(text, "neg", "neg").unwrap() {
+        luc::mdp::fixture::AnyInstance::Exact(i) => i,
+        _ => unreachable!(),
+    };
+    let capped = luc::theory::Settings {
+        max_steps: 1,
+        ..Default::default()
+    };
+    let rep = luc::certificate::certify(&inst, &capped).unwrap();
+    let cl = &rep.certificate.claims["prop3.bound"];
+    assert_eq!((cl.holds, cl.status), (Some(false), "falsified"));
+    assert!(cl.counterexample);
+    assert_eq!(rep.prop3.first_fails_by, Some((0, 2)));
+    assert_eq!(rep.prop3.starts[0].settled, Settled::FailsBy);
+    let full = g::certify(&inst);
+    assert_eq!(full.prop3.failures[0].length, 2);
+}
+
+/// In f64 a tight limit that is slightly negative is not settled by the shortcuts that need
+/// `L ≥ 0` (a supermartingale, a repeating point mass): never `verified` where the exact
+/// instance is refuted (regressions found by review: γ = 1/20 with ζ = 1/2, 0.499999998 on a
+/// two-state chain; a 2-cycle beside a data state with ζ = 1 + 10⁻¹²).
+#[test]
+fn prop3_f64_near_tight_limits_are_not_verified() {
+    for (f64_text, exact_text) in [
+        (
+            r#"{"format":"luc-mdp/1","gamma":0.05,"states":["s0","s1"],"actions":["a0"],"next":[[1],[1]],
+               "zeta":[[0.5],[0.499999998]],"threshold":1.0,"dataset":[[0,0,0.0,1]],"policy":[[1.0],[1.0]]}"#,
+            r#"{"format":"luc-mdp/1","gamma":"1/20","states":["s0","s1"],"actions":["a0"],"next":[[1],[1]],
+               "zeta":[["1/2"],["0.499999998"]],"threshold":"1","dataset":[[0,0,"0",1]],"policy":[["1"],["1"]]}"#,
+        ),
+        (
+            r#"{"format":"luc-mdp/1","gamma":0.5,"states":["s0","s1","s2","s3"],"actions":["a0"],
+               "next":[[1],[2],[1],[3]],"zeta":[[1.0],[0.1],[0.2],[1.000000000001]],"threshold":5.0,
+               "dataset":[[0,0,0.0,1],[3,0,0.0,3]],"policy":[[1.0],[1.0],[1.0],[1.0]]}"#,
+            r#"{"format":"luc-mdp/1","gamma":"1/2","states":["s0","s1","s2","s3"],"actions":["a0"],
+               "next":[[1],[2],[1],[3]],"zeta":[["1"],["1/10"],["1/5"],["1.000000000001"]],"threshold":"5",
+               "dataset":[[0,0,"0",1],[3,0,"0",3]],"policy":[["1"],["1"],["1"],["1"]]}"#,
+        ),
+    ] {
+        let exact = match luc::mdp::fixture::parse(exact_text, "x", "x").unwrap() {
+            luc::mdp::fixture::AnyInstance::Exact(i) => g::certify(&i),
+            _ => unreachable!(),
+        };
+        assert_eq!(exact.certificate.claims["prop3.bound"].holds, Some(false));
+        let float = match luc::mdp::fixture::parse(f64_text, "f", "f").unwrap() {
+            luc::mdp::fixture::AnyInstance::Float(i) => g::certify(&i),
+            _ => unreachable!(),
+        };
+        let cl = &float.certificate.claims["prop3.bound"];
+        assert_ne!(cl.holds, Some(true), "{}", cl.reading);
+    }
+}

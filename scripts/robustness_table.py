@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Tables of scripts/robustness_comparison.sh (issue 6, item 5), in Markdown.
+"""Tables of scripts/robustness_comparison.sh, in Markdown.
 
     python3 scripts/robustness_table.py RUNS_DIR ENV...
 

@@ -2,7 +2,7 @@
 """An independent PyTorch implementation of luc's offline update, and a trainer around it.
 
 This is the peer of `src/deep/agent.rs`, written from the same reference
-(`../shared/reference/rorl-pbrl.md`) without sharing code with it: RORL's batched Q-ensemble
+(YangRui2015/RORL@c6040438b037, as restated in theory/deep-agent.md) without sharing code with it: RORL's batched Q-ensemble
 (`ParallelizedEnsembleFlattenMLP`, one baddbmm per layer), the tanh-Gaussian actor, automatic
 entropy tuning, RORL's policy and Q smoothing and OOD losses, SAC-N (those terms off), LUC's
 penalty in either slot, and behaviour cloning; Adam from torch.optim; the update order

@@ -453,7 +453,7 @@ fn deep_without_deep_feature_exits_2() {
     assert!(stderr(&o).contains("--features deep"), "{}", stderr(&o));
 }
 
-/// Issue 3's "done means": `luc env info hopper` prints the dimensions and bounds.
+/// `luc env info hopper` prints the dimensions and bounds.
 #[cfg(feature = "sim")]
 #[test]
 fn env_info_hopper() {
@@ -1017,7 +1017,11 @@ fn solve_without_convergence_exits_2_with_the_status() {
         "greedy",
         "--certify",
     ]);
-    expect_code(&o, 2, "luc solve at β̂ = 0.7 (the greedy iteration cycles)");
+    expect_code(
+        &o,
+        2,
+        "luc solve at β̂ = 0.7 (the greedy iteration does not converge)",
+    );
     let err = stderr(&o);
     assert!(stdout(&o).is_empty(), "no certificate: {}", stdout(&o));
     for needle in [
@@ -1197,7 +1201,7 @@ fn experiment_lemmas() {
         "experiment",
         "lemmas",
         "--instances",
-        "8",
+        "40",
         "--format",
         "json",
     ]);
@@ -1218,6 +1222,12 @@ fn experiment_lemmas() {
         refuted |= n > 0;
     }
     assert_eq!(o.status.code(), Some(if refuted { 1 } else { 0 }));
+    // The statements false as printed are refuted on these 40 problems; Lemma 4 as printed is
+    // not (it holds, by a sup-norm contraction: theory/lemma4.md).
+    for name in ["lemma3", "cor1", "lemma5"] {
+        assert_eq!(claims[name]["holds"], false, "{name} as printed is refuted");
+    }
+    assert_eq!(claims["lemma4"]["counterexamples"], 0);
     let o = luc(&["experiment", "lemmas", "--instances", "2"]);
     assert!(stdout(&o).contains("| lemma5 |"), "{}", stdout(&o));
     let o = luc(&["experiment", "lemmas", "--print-config"]);

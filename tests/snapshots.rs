@@ -129,7 +129,7 @@ fn thm1_gap_refutes_under_both_readings() {
     }
 }
 
-/// Issue 4's Figure-1 story, from the algorithms: on `figure1-offline` with β̂ = 0.85, β = 1 and
+/// The Figure-1 story, from the algorithms: on `figure1-offline` with β̂ = 0.85, β = 1 and
 /// greedy policies, the baseline's policy takes the shortcut and leaves the reliable region; LUC's
 /// (Eq. 8) stays on the road. Both certificates are snapshotted (`theory/teach/figure1-offline.md`).
 #[test]

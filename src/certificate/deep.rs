@@ -1,4 +1,4 @@
-//! [features `sim`, `deep`] The statistical certificate of a trained deep policy (issue 6): the
+//! [features `sim`, `deep`] The statistical certificate of a trained deep policy: the
 //! claims that [`super::certify`] decides exactly on a finite MDP, estimated on a MuJoCo agent.
 //!
 //! * ζ is the ensemble's spread: ζ(s,a) = std_j Q_j(s,a) over the K critics (Eq. 7 with the

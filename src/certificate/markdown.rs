@@ -469,6 +469,11 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
                     "decided: it first fails at T = {} from `{}`",
                     f.length, sn[f.state]
                 )
+            } else if let Some((s0, t)) = p3.first_fails_by {
+                format!(
+                    "decided: it fails at T = {t} from `{}`, past the step cap, by the geometric lower bound of the sum",
+                    sn[s0]
+                )
             } else if p3.complete && p3.bound == Tri::Unknown {
                 format!(
                     "every T covered, T checked one by one up to {}, but some comparisons are within the f64 tolerance",
@@ -476,7 +481,7 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
                 )
             } else if p3.complete {
                 format!(
-                    "decided: T checked one by one up to {}, every later T settled by the limit of the bound",
+                    "decided: T checked one by one up to {}, every later T settled (limit margin, supermartingale, repetition or sign)",
                     p3.longest_checked
                 )
             } else {

@@ -10,8 +10,8 @@
 //! | `def3.empirical` | Def. 3 (2) under the empirical model `P̂` of D (App. C.1) |
 //! | `thm1.literal` | Thm. 1 as printed; `holds: false` exactly on a counterexample |
 //! | `thm1.reachable` | the proved variant (closed-loop Lyapunov decrease) |
-//! | `lemma2.identity` | Lemma 2 on every prefix up to the horizon |
-//! | `prop3.bound` | Prop. 3's bound (Eq. 78–81), under the paper's hypothesis |
+//! | `lemma2.identity` | Lemma 2, for every T by induction (cross-checked on every prefix up to the horizon) |
+//! | `prop3.bound` | Prop. 3's bound (Eq. 78–81) for every T, under the paper's hypothesis |
 //! | `prop1.existence` | Prop. 1, coverage ⇒ a reliable policy exists |
 
 #[cfg(all(feature = "sim", feature = "deep"))]
@@ -451,6 +451,10 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
             "decided: it fails at T = {} from state {}",
             f.length, f.state
         )
+    } else if let Some((s0, t)) = prop3.first_fails_by {
+        format!(
+            "decided: it fails at T = {t} from state {s0}, past the step cap, by the geometric lower bound of the sum (theory/prop3.md)"
+        )
     } else if prop3.complete && prop3.bound == Tri::Unknown {
         format!(
             "every T ≥ 1 covered (T checked one by one up to {} from some start), but some comparisons are within the f64 tolerance",
@@ -458,7 +462,7 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
         )
     } else if prop3.complete {
         format!(
-            "decided for every T ≥ 1: T checked one by one up to {} from some start, every later T settled by the limit of the bound (theory/prop3.md)",
+            "decided for every T ≥ 1: T checked one by one up to {} from some start, every later T settled by the limit margin, a supermartingale, a repeating distribution or the sign of the bound (theory/prop3.md)",
             prop3.longest_checked
         )
     } else {
@@ -476,16 +480,13 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
     );
     p3c.counterexample = prop3.hypothesis.is_true() && prop3.bound.is_false();
     p3c = p3c.implication(prop3.hypothesis);
-    // Bounded: undecided only because some starts reached the step cap (not a tight limit,
-    // not an f64 comparison).
-    let only_budget = prop3
-        .starts
-        .iter()
-        .filter(|s| !s.all_t.is_true())
-        .all(|s| s.settled == crate::theory::prop3::Settled::Budget);
+    // Bounded: undecided only because some starts reached the step cap with every comparison
+    // covered true (not a tight limit, not an f64 comparison).
+    let only_budget =
+        prop3.capped_starts > 0 && prop3.tight_starts == 0 && prop3.tolerance_starts == 0;
     if d.is_empty() {
         p3c = p3c.status("vacuous");
-    } else if p3c.status == "undecided" && !prop3.complete && only_budget {
+    } else if p3c.status == "undecided" && only_budget {
         p3c = p3c.status("bounded");
     }
     claims.insert("prop3.bound".into(), p3c);

@@ -1,4 +1,4 @@
-//! The confidence statements of the statistical certificate (issue 6, item 1).
+//! The confidence statements of the statistical certificate.
 //!
 //! On a trained deep agent every claim of the exact certificate becomes a proportion or a mean
 //! estimated from samples (dataset states, simulator successors, rollouts). This module turns a

@@ -1,6 +1,6 @@
 //! [feature `sim`] D4RL-style datasets collected from our environments (`luc dataset collect`).
 //!
-//! D4RL's generation (`../shared/reference/rorl-pbrl.md` §4, `collect_data.py`): episodes of at
+//! D4RL's generation (D4RL's `collect_data.py`, Farama-Foundation/D4RL@89141a689b03): episodes of at
 //! most 1000 steps, one row per step with the observation and simulator state *before* the step,
 //! `terminals` only when the environment ends the episode, `timeouts` at the time limit, until
 //! `size` rows (the last episode is cut there, with neither flag). `random` uses uniform actions

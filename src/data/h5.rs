@@ -1,6 +1,6 @@
 //! D4RL HDF5 files, read and written with `hdf5-pure` (pure Rust: no libhdf5).
 //!
-//! The layout (`../shared/reference/rorl-pbrl.md` §4, D4RL's `collect_data.py`): the datasets
+//! The layout (D4RL's `scripts/generation/` `collect_data.py`, Farama-Foundation/D4RL@89141a689b03): the datasets
 //! `observations` `[N, obs_dim]` f32, `actions` `[N, act_dim]` f32, `rewards` `[N]` f32,
 //! `terminals` and `timeouts` `[N]` bool, optionally `next_observations` `[N, obs_dim]` f32, and
 //! the group `infos/` with `qpos` `[N, nq]` and `qvel` `[N, nv]` (f64). Booleans are written the

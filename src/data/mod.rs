@@ -1,4 +1,4 @@
-//! Offline datasets in the D4RL layout (issue 5).
+//! Offline datasets in the D4RL layout.
 //!
 //! A D4RL file holds, per row `i` of one long concatenation of episodes: `observations[i]`,
 //! `actions[i]`, `rewards[i]`, `terminals[i]` (the environment ended the episode after this
@@ -6,7 +6,7 @@
 //! `infos/` the simulator state `qpos[i]`, `qvel[i]` before the step. [`D4rlArrays`] is that file
 //! in memory, validated ([`D4rlArrays::validate`]); [`qlearning_dataset`] turns it into the
 //! transitions the agents learn from, with D4RL's `qlearning_dataset` semantics
-//! (`../shared/reference/rorl-pbrl.md` §1.1), or with the file's own `next_observations`.
+//! (`d4rl/__init__.py`, Farama-Foundation/D4RL@89141a689b03), or with the file's own `next_observations`.
 //! [`normalized_score`] is D4RL's score (§4).
 
 #[cfg(feature = "sim")]

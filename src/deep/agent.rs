@@ -1,7 +1,7 @@
 //! [feature `deep`] The offline agent: one update step of SAC-N, RORL, LUC, PBRL or behaviour
 //! cloning on the networks of [`super::nets`], as the reference codes it
-//! (`../shared/reference/rorl-pbrl.md` §1.3–§1.6; its "faithfulness checklist" §8 is followed
-//! item by item, see [`Agent::update`]).
+//! (YangRui2015/RORL@c6040438b037, `lifelong_rl/trainers/q_learning/sac.py`, `train_from_torch`;
+//! its quirks are reproduced item by item, see [`Agent::update`] and `theory/deep-agent.md`).
 //!
 //! The optimiser is Adam written out here (PyTorch's defaults: β = (0.9, 0.999), ε = 1e-8, the
 //! bias-corrected update `p ← p − lr/(1−β₁ᵗ) · m / (√v/√(1−β₂ᵗ) + ε)`), because its state must be

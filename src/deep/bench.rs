@@ -1,10 +1,10 @@
-//! [features `sim`, `deep`] The paper's robustness experiments as commands (issue 6 item 4):
+//! [features `sim`, `deep`] The paper's robustness experiments as commands:
 //!
 //! * `luc bench ood` — Table 2 / Appendix B.3: agents evaluated under the Table 5 state
 //!   perturbations of their environment ([`crate::sim::Perturbed::table5`]: uniform noise of a
 //!   given scale added to the simulator's (qpos, qvel) every `interval` steps), and without;
 //! * `luc bench attack` — Appendix B.1: RORL's observation attacks (`attackers/attacker.py`,
-//!   `../shared/reference/rorl-pbrl.md` §6): each step the actor sees `o + δ` with
+//!   YangRui2015/RORL@c6040438b037): each step the actor sees `o + δ` with
 //!   `|δ_d| ≤ ε·σ_d` (σ the dataset's observation std, which the checkpoint's normaliser stores),
 //!   while the environment and the reward use the true `o`:
 //!   - `random`: δ ~ U[−εσ, εσ];

@@ -6,7 +6,7 @@
 //! `RUN/config.json`, and `luc train --config FILE` runs exactly what a file says.
 //!
 //! The algorithms share one code path and differ in the terms that are switched on, so that each
-//! comparison differs in one thing only (`../shared/reference/rorl-pbrl.md` §1.3–§1.7):
+//! comparison differs in one thing only (YangRui2015/RORL@c6040438b037, `lifelong_rl/trainers/q_learning/sac.py`; `theory/deep-agent.md`):
 //!
 //! | algo | critic loss | actor loss |
 //! |---|---|---|

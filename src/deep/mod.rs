@@ -1,6 +1,6 @@
 //! [feature `deep`] The deep half on libtorch 2.11.0 through `tch =0.24.0`.
 //!
-//! So far this module holds the toolchain layer that the agent (issue 5) stands on (which
+//! So far this module holds the toolchain layer that the agent stands on (which
 //! libtorch the binary was built against and runs with, and the choice of device) and, in
 //! [`nets`], the agent's networks: the K-member critic as one batched matmul per layer and the
 //! tanh-Gaussian actor, with the reference's initialisations; [`agent`] (the losses and the

@@ -1,5 +1,5 @@
 //! [feature `deep`] The networks of the agent, with the reference's shapes and initialisations
-//! (`../shared/reference/rorl-pbrl.md` §1.2):
+//! (YangRui2015/RORL@c6040438b037, `lifelong_rl/models/networks.py`):
 //!
 //! * [`EnsembleCritic`]: K Q-functions `(s, a) → 256 → 256 → 256 → 1` (ReLU, no LayerNorm
 //!   unless `Config::critic_layer_norm`, which is not the reference's),

@@ -14,8 +14,11 @@
 //! * `L > 0` (the limit inequality is strict): every `T` with `γ^T (ζ_hi + M/(1−γ)) ≤ L` holds,
 //!   and so does every later one; the `T` before that settling length are checked one by one;
 //! * `L < 0`: the bound fails at some `T` (since `b_T → 0 > L`); the first failing `T` is found
-//!   by checking one by one;
-//! * `L = 0` (a tight limit): the bound reads `E ζ_T ≤ ζ₀` for every `T`. Decided true when
+//!   by checking one by one, and past the step cap the lower bound
+//!   `b_T ≥ γ^T (ζ_lo + M/(1−γ))` (`ζ_lo` the least reachable `ζ(·,π)`) names a `T` at which it
+//!   fails;
+//! * `L = 0` (a tight limit): the bound reads `E ζ_T ≤ ζ₀` for every `T`. (In f64, `L` within
+//!   the tolerance of 0; the shortcuts below then need the computed `L ≥ 0`.) Decided true when
 //!   `ζ(·,π)` is a supermartingale on the states reachable from `s` (`E[ζ(s',π) | s] ≤ ζ(s,π)`
 //!   at each: then `E ζ_T` never rises above `ζ₀`), when `ζ_hi + M/(1−γ) ≤ 0`, or when the state
 //!   distribution repeats exactly (`μ_T = μ_{T'}` makes `b` geometric along each residue class:
@@ -74,6 +77,9 @@ pub enum Settled {
     GammaZero,
     /// The step cap was reached first: only `T ≤ steps` is covered.
     Budget,
+    /// `L < 0` and the step cap was reached first: the bound fails at `fails_by`, a `T` given by
+    /// the geometric lower bound of `b_T`.
+    FailsBy,
     /// The limit is tight (`L = 0`, or within the f64 tolerance) and neither a repetition of the
     /// distribution nor the sign test settled it within the step cap.
     Tight,
@@ -92,6 +98,10 @@ pub struct Prop3Start<S: Scalar> {
     pub settled: Settled,
     /// The `T` checked one by one (`1..=steps`).
     pub steps: usize,
+    /// `L < 0` and the step cap came first: the bound fails at `T = fails_by` (and maybe
+    /// earlier), since `b_T ≥ γ^T (ζ_lo + M/(1−γ)) > L` there (`ζ_lo` the least reachable
+    /// `ζ(·,π)`).
+    pub fails_by: Option<usize>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -103,6 +113,16 @@ pub struct Prop3Verdict<S: Scalar> {
     pub step_cap: usize,
     /// Every start was decided for every `T ≥ 1` (no start stopped at the cap or undecided).
     pub complete: bool,
+    /// Starts that reached the step cap with every comparison covered true: only these make
+    /// the claim `bounded` rather than `undecided`.
+    pub capped_starts: usize,
+    /// Starts with a tight limit no sufficient condition settled.
+    pub tight_starts: usize,
+    /// Starts left unknown by a comparison within the f64 tolerance.
+    pub tolerance_starts: usize,
+    /// A start with `L < 0` past the cap and the `T` by which it fails, when no failing `T` was
+    /// found one by one.
+    pub first_fails_by: Option<(usize, usize)>,
     /// The `T` up to which every start was checked or decided (`usize::MAX` serialised as
     /// `null` when every start is decided for all `T`).
     pub covered_length: Option<usize>,
@@ -152,17 +172,20 @@ pub fn one_step_growth<S: Scalar>(
         .collect()
 }
 
-/// The largest `ζ(·,π)` over the states reachable from `s0` (itself included).
-fn reachable_max<S: Scalar>(
+/// The least and the largest `ζ(·,π)` over the states reachable from `s0` (itself included).
+fn reachable_range<S: Scalar>(
     mdp: &TabularMdp<S>,
     policy: &Policy<S>,
     zeta_pi: &[S],
     s0: usize,
-) -> S {
+) -> (S, S) {
     let (order, _, _) = super::bfs(mdp, policy, &[s0]);
-    order.into_iter().fold(zeta_pi[s0].clone(), |hi, s| {
-        S::max_of(hi, zeta_pi[s].clone())
-    })
+    order
+        .into_iter()
+        .fold((zeta_pi[s0].clone(), zeta_pi[s0].clone()), |(lo, hi), s| {
+            let z = zeta_pi[s].clone();
+            (if z < lo { z.clone() } else { lo }, S::max_of(hi, z))
+        })
 }
 
 /// A hash of a sparse distribution (exact values hash through their nearest `f64`: equal
@@ -231,6 +254,10 @@ pub fn check_prop3<S: Scalar>(
         checked: false,
         step_cap,
         complete: false,
+        capped_starts: 0,
+        tight_starts: 0,
+        tolerance_starts: 0,
+        first_fails_by: None,
         covered_length: Some(0),
         longest_checked: 0,
         hypothesis: Tri::Unknown,
@@ -275,23 +302,29 @@ pub fn check_prop3<S: Scalar>(
     let in_d = |s: usize| d_states.binary_search(&s).is_ok();
     let (mut bound, mut identity, mut closed_v) = (Tri::True, Tri::True, Tri::True);
     let mut covered = usize::MAX;
-    let (mut n_budget, mut n_tight) = (0usize, 0usize);
+    let (mut n_budget, mut n_tight, mut n_tolerance) = (0usize, 0usize, 0usize);
     for &s0 in d_states {
         let limit = zeta_pi[s0].clone() + m_over.clone(); // L
         // The sign of L: strict (> 0), violated (< 0) or tight (0, or within the tolerance).
         let strict = limit.leq(&S::zero(), tol).is_false();
         let violated = S::zero().leq(&limit, tol).is_false();
-        // b_T ≤ γ^T · upper. (A start with L < 0 fails at some T, since b_T → 0 > L: the
-        // one-by-one check finds the first.)
-        let upper = reachable_max(mdp, policy, zeta_pi, s0) + m_over.clone();
-        let non_positive = upper.leq(&S::zero(), tol).is_true() && !violated;
+        // γ^T · lower ≤ b_T ≤ γ^T · upper. A start with L < 0 fails at some T (b_T → 0 > L):
+        // the one-by-one check finds the first, and past the step cap the lower bound names
+        // a T by which it fails.
+        let (zlo, zhi) = reachable_range(mdp, policy, zeta_pi, s0);
+        let upper = zhi + m_over.clone();
+        let lower = zlo + m_over.clone();
+        // The shortcuts below bound b_T by 0 or by γ^T L, which is at most L only when L ≥ 0;
+        // in f64 a tight L may be slightly negative, and then none of them applies.
+        let l_nonneg = limit >= S::zero();
+        let non_positive = upper.leq(&S::zero(), tol).is_true() && l_nonneg;
         // μ_t as a sparse distribution (state, probability).
         let mut mu: Vec<(usize, S)> = vec![(s0, S::one())];
         let mut seen: HashMap<u64, Vec<Dist<S>>> = HashMap::new();
         let mut kept = 0usize;
         let tight = !strict && !violated && !non_positive && !gamma_zero;
-        if tight && supermartingale(mdp, policy, zeta_pi, s0, tol) {
-            // E ζ_T ≤ ζ₀ = −M/(1−γ) for every T, i.e. b_T ≤ 0 = L: nothing to propagate.
+        if tight && l_nonneg && supermartingale(mdp, policy, zeta_pi, s0, tol) {
+            // E ζ_T ≤ ζ₀ for every T, so b_T ≤ γ^T L ≤ L (L ≥ 0): nothing to propagate.
             bound = bound.and(Tri::True);
             if out.starts.len() < 1000 {
                 out.starts.push(Prop3Start {
@@ -300,11 +333,12 @@ pub fn check_prop3<S: Scalar>(
                     all_t: Tri::True,
                     settled: Settled::Supermartingale,
                     steps: 0,
+                    fails_by: None,
                 });
             }
             continue;
         }
-        let track_period = tight;
+        let track_period = tight && l_nonneg;
         let cap = if tight {
             step_cap.min(TIGHT_STEPS)
         } else {
@@ -426,23 +460,42 @@ pub fn check_prop3<S: Scalar>(
                 bucket.push(mu.clone());
             }
         }
-        if settled == Settled::Budget && track_period {
+        if settled == Settled::Budget && tight {
             settled = Settled::Tight;
         }
+        // L < 0 past the cap: it fails by the first T with γ^T · lower > L (lower < 0 here, or
+        // T = 1 would have failed).
+        let mut fails_by = None;
+        if settled == Settled::Budget && violated {
+            let mut g = mdp.gamma.clone();
+            for t in 1..=usize::MAX {
+                if (g.clone() * lower.clone()).leq(&limit, tol).is_false() {
+                    fails_by = Some(t);
+                    break;
+                }
+                g = g * mdp.gamma.clone();
+            }
+            settled = Settled::FailsBy;
+        }
         let all_t = match settled {
-            Settled::Counterexample => Tri::False,
+            Settled::Counterexample | Settled::FailsBy => Tri::False,
             Settled::Budget | Settled::Tight => Tri::Unknown,
             _ => start_ok,
         };
         match settled {
-            Settled::Budget => {
+            Settled::Budget if start_ok.is_true() => {
                 n_budget += 1;
+                covered = covered.min(steps);
+            }
+            Settled::Budget => {
+                n_tolerance += 1;
                 covered = covered.min(steps);
             }
             Settled::Tight => {
                 n_tight += 1;
                 covered = covered.min(steps);
             }
+            _ if all_t == Tri::Unknown => n_tolerance += 1,
             _ => {}
         }
         out.longest_checked = out.longest_checked.max(steps);
@@ -454,10 +507,19 @@ pub fn check_prop3<S: Scalar>(
                 all_t,
                 settled,
                 steps,
+                fails_by,
             });
         }
+        if let Some(t) = fails_by
+            && out.first_fails_by.is_none()
+        {
+            out.first_fails_by = Some((s0, t));
+        }
     }
-    out.complete = n_budget == 0 && n_tight == 0;
+    out.complete = n_budget == 0 && n_tight == 0 && n_tolerance == 0;
+    out.capped_starts = n_budget;
+    out.tight_starts = n_tight;
+    out.tolerance_starts = n_tolerance;
     out.covered_length = (covered != usize::MAX).then_some(covered);
     if bound == Tri::Unknown {
         let mut why = Vec::new();
@@ -472,8 +534,10 @@ pub fn check_prop3<S: Scalar>(
                 if S::EXACT { "" } else { " within the tolerance" }
             ));
         }
-        if why.is_empty() {
-            why.push("a comparison within the f64 tolerance".into());
+        if n_tolerance > 0 {
+            why.push(format!(
+                "{n_tolerance} start(s) with a comparison within the f64 tolerance"
+            ));
         }
         out.undecided_reason = Some(why.join("; "));
     }

@@ -7,7 +7,7 @@
 //! ensemble. The evident intent is the standard deviation. Its normalisation differs between the
 //! paper (1/K, the population standard deviation) and the reference code (`torch.std`, unbiased:
 //! 1/(K−1)); [`Normalisation`] makes it an option. The default is [`Normalisation::Sample`], the
-//! reference code's, so that the tabular ensemble and the deep agent (issue 5) use the same ζ; the
+//! reference code's, so that the tabular ensemble and the deep agent use the same ζ; the
 //! two differ by the constant factor sqrt(K/(K−1)), which rescales ζ and the threshold c together
 //! and changes no verdict of Definitions 1–3 when c is rescaled with it (`theory/ensemble.md`).
 //!
