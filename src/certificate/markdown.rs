@@ -77,6 +77,35 @@ fn trajectory<S: Scalar>(sn: &[String], an: &[String], t: &Trajectory<S>, c: &S)
     out
 }
 
+/// The violations of Def. 3 (2) as a table under `header` (the first `LIST_MAX`, then a count).
+fn cond2_table<S: Scalar>(
+    o: &mut String,
+    sn: &[String],
+    an: &[String],
+    violations: &[crate::theory::lyapunov::Cond2Violation<S>],
+    header: &str,
+) {
+    if violations.is_empty() {
+        return;
+    }
+    let _ = writeln!(o, "\n{header}\n|---|---|---|---|---|---|");
+    for v in violations.iter().take(LIST_MAX) {
+        let _ = writeln!(
+            o,
+            "| `{}` | `{}` | `{}` | {} | {} | {} |",
+            sn[v.state],
+            an[v.action],
+            sn[v.successor],
+            v.zeta_next.show(),
+            v.zeta_here.show(),
+            v.margin.show()
+        );
+    }
+    if violations.len() > LIST_MAX {
+        let _ = writeln!(o, "\n… and {} more.", violations.len() - LIST_MAX);
+    }
+}
+
 /// Renders the report as Markdown.
 pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
     let cert = &r.certificate;
@@ -231,31 +260,13 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
         r.def3.reading,
         tri(r.def3.cond2)
     );
-    if !r.def3.cond2_violations.is_empty() {
-        let _ = writeln!(
-            o,
-            "\n| s | â | M(s,â) | ζ(M(s,â),π) | ζ(s,π) | margin |\n|---|---|---|---|---|---|"
-        );
-        for v in r.def3.cond2_violations.iter().take(LIST_MAX) {
-            let _ = writeln!(
-                o,
-                "| `{}` | `{}` | `{}` | {} | {} | {} |",
-                sn[v.state],
-                an[v.action],
-                sn[v.successor],
-                v.zeta_next.show(),
-                v.zeta_here.show(),
-                v.margin.show()
-            );
-        }
-        if r.def3.cond2_violations.len() > LIST_MAX {
-            let _ = writeln!(
-                o,
-                "\n… and {} more.",
-                r.def3.cond2_violations.len() - LIST_MAX
-            );
-        }
-    }
+    cond2_table(
+        &mut o,
+        sn,
+        an,
+        &r.def3.cond2_violations,
+        "| s | â | M(s,â) | ζ(M(s,â),π) | ζ(s,π) | margin |",
+    );
     let ex = &r.def3_exists;
     let _ = writeln!(
         o,
@@ -319,27 +330,13 @@ pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
             )
         }
     );
-    if !e.violations.is_empty() {
-        let _ = writeln!(
-            o,
-            "\n| s | â | logged s' | ζ(s',π) | ζ(s,π) | margin |\n|---|---|---|---|---|---|"
-        );
-        for v in e.violations.iter().take(LIST_MAX) {
-            let _ = writeln!(
-                o,
-                "| `{}` | `{}` | `{}` | {} | {} | {} |",
-                sn[v.state],
-                an[v.action],
-                sn[v.successor],
-                v.zeta_next.show(),
-                v.zeta_here.show(),
-                v.margin.show()
-            );
-        }
-        if e.violations.len() > LIST_MAX {
-            let _ = writeln!(o, "\n… and {} more.", e.violations.len() - LIST_MAX);
-        }
-    }
+    cond2_table(
+        &mut o,
+        sn,
+        an,
+        &e.violations,
+        "| s | â | logged s' | ζ(s',π) | ζ(s,π) | margin |",
+    );
 
     let lit = &r.thm1.implication;
     let _ = writeln!(o, "\n### Thm. 1 — as printed\n");

@@ -463,22 +463,10 @@ fn fixture_instance(
     }
 }
 
-/// Runs the pipeline for `(method, reading)` on a problem; returns the instance (MDP, D, the
-/// method's policy, ζ, c) if its policy is refuted (Def. 3 false). A committed counterexample is
-/// reproduced from its MDP and dataset with this.
-pub fn refuted(
-    cfg: &Prop2Config,
-    mdp: &TabularMdp<f64>,
-    data: &[Sample<f64>],
-    ens_seed: u64,
-    seed: u64,
-    method: Method,
-    reading: Reading,
-) -> Option<Instance<f64>> {
-    refuted_as(cfg, mdp, data, ens_seed, seed, method, reading, None).map(|x| x.1)
-}
-
-/// [`refuted`], with the failure's kind, and only of `kind` when one is given.
+/// Runs the pipeline for `(method, reading)` on a problem; returns the failure's kind and the
+/// instance (MDP, D, the method's policy, ζ, c) if its policy is refuted (Def. 3 false), only of
+/// `kind` when one is given. A committed counterexample is reproduced from its MDP and dataset
+/// with this.
 #[allow(clippy::too_many_arguments)]
 pub fn refuted_as(
     cfg: &Prop2Config,

@@ -436,7 +436,6 @@ pub fn induce<S: Scalar>(
     cfg: &EstimationConfig,
     est: &Estimate,
 ) -> Result<AnyInstance> {
-    let f64_inst = inst.to_f64();
     let (n, m) = (inst.mdp.n_states, inst.mdp.n_actions);
     let (Some(pi), Status::Converged) = (&est.policy, est.convergence.status) else {
         return Err(not_converged(&inst.name, est, cfg));
@@ -480,7 +479,7 @@ pub fn induce<S: Scalar>(
         i.description = describe(&i.description);
         AnyInstance::from_instance(i)
     } else {
-        let mut i = f64_inst;
+        let mut i = inst.to_f64();
         i.policy = pi.clone();
         i.description = describe(&i.description);
         AnyInstance::Float(i)

@@ -172,20 +172,14 @@ pub fn one_step_growth<S: Scalar>(
         .collect()
 }
 
-/// The least and the largest `ζ(·,π)` over the states reachable from `s0` (itself included).
-fn reachable_range<S: Scalar>(
-    mdp: &TabularMdp<S>,
-    policy: &Policy<S>,
-    zeta_pi: &[S],
-    s0: usize,
-) -> (S, S) {
-    let (order, _, _) = super::bfs(mdp, policy, &[s0]);
-    order
-        .into_iter()
-        .fold((zeta_pi[s0].clone(), zeta_pi[s0].clone()), |(lo, hi), s| {
-            let z = zeta_pi[s].clone();
-            (if z < lo { z.clone() } else { lo }, S::max_of(hi, z))
-        })
+/// The least and the largest `ζ(·,π)` over `reach`, the states reachable from a start (itself
+/// first, as the search lists them).
+fn reachable_range<S: Scalar>(zeta_pi: &[S], reach: &[usize]) -> (S, S) {
+    let z0 = zeta_pi[reach[0]].clone();
+    reach.iter().fold((z0.clone(), z0), |(lo, hi), &s| {
+        let z = zeta_pi[s].clone();
+        (if z < lo { z.clone() } else { lo }, S::max_of(hi, z))
+    })
 }
 
 /// A hash of a sparse distribution (exact values hash through their nearest `f64`: equal
@@ -209,16 +203,15 @@ const PERIOD_MEMORY: usize = 4_000_000;
 /// distributions' numbers grow with every step, and no number of steps can decide it).
 pub const TIGHT_STEPS: usize = 512;
 
-/// `E[ζ(s',π) | s] ≤ ζ(s,π)` at every state reachable from `s0` (`s0` included).
+/// `E[ζ(s',π) | s] ≤ ζ(s,π)` at every state of `reach`, the states reachable from a start.
 fn supermartingale<S: Scalar>(
     mdp: &TabularMdp<S>,
     policy: &Policy<S>,
     zeta_pi: &[S],
-    s0: usize,
+    reach: &[usize],
     tol: f64,
 ) -> bool {
-    let (order, _, _) = super::bfs(mdp, policy, &[s0]);
-    order.into_iter().all(|s| {
+    reach.iter().all(|&s| {
         let mut e = S::zero();
         for a in policy.support(s) {
             for (t, p) in mdp.transitions(s, a) {
@@ -311,7 +304,8 @@ pub fn check_prop3<S: Scalar>(
         // γ^T · lower ≤ b_T ≤ γ^T · upper. A start with L < 0 fails at some T (b_T → 0 > L):
         // the one-by-one check finds the first, and past the step cap the lower bound names
         // a T by which it fails.
-        let (zlo, zhi) = reachable_range(mdp, policy, zeta_pi, s0);
+        let (reach, _, _) = super::bfs(mdp, policy, &[s0]);
+        let (zlo, zhi) = reachable_range(zeta_pi, &reach);
         let upper = zhi + m_over.clone();
         let lower = zlo + m_over.clone();
         // The shortcuts below bound b_T by 0 or by γ^T L, which is at most L only when L ≥ 0;
@@ -323,7 +317,7 @@ pub fn check_prop3<S: Scalar>(
         let mut seen: HashMap<u64, Vec<Dist<S>>> = HashMap::new();
         let mut kept = 0usize;
         let tight = !strict && !violated && !non_positive && !gamma_zero;
-        if tight && l_nonneg && supermartingale(mdp, policy, zeta_pi, s0, tol) {
+        if tight && l_nonneg && supermartingale(mdp, policy, zeta_pi, &reach, tol) {
             // E ζ_T ≤ ζ₀ for every T, so b_T ≤ γ^T L ≤ L (L ≥ 0): nothing to propagate.
             bound = bound.and(Tri::True);
             if out.starts.len() < 1000 {
