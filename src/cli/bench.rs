@@ -21,7 +21,8 @@ enum BenchCommand {
         #[arg(required = true)]
         checkpoints: Vec<String>,
         /// Table 5 levels, 0 meaning none.
-        #[arg(long, default_value = "0,1,2,3", value_delimiter = ',')]
+        #[arg(long, value_delimiter = ',')]
+        #[cfg_attr(all(feature = "sim", feature = "deep"), arg(default_values_t = luc::deep::bench::OOD_LEVELS))]
         levels: Vec<usize>,
         #[command(flatten)]
         common: BenchArgs,
@@ -42,7 +43,8 @@ enum BenchCommand {
         #[arg(long, value_enum)]
         mode: AttackArg,
         /// Budgets ε (the box |δ_d| ≤ ε·σ_d, σ the dataset's observation std).
-        #[arg(long, default_value = "0,0.05,0.1,0.15,0.2", value_delimiter = ',')]
+        #[arg(long, value_delimiter = ',')]
+        #[cfg_attr(all(feature = "sim", feature = "deep"), arg(default_values_t = luc::deep::attack::BUDGETS))]
         eps: Vec<f64>,
         #[command(flatten)]
         common: BenchArgs,
@@ -53,14 +55,16 @@ enum BenchCommand {
 #[cfg_attr(not(all(feature = "sim", feature = "deep")), allow(dead_code))]
 struct BenchArgs {
     /// Episodes per agent and condition (episode k resets with seed SEED + k for every agent).
-    #[arg(long, default_value_t = 10)]
-    episodes: usize,
+    #[arg(long)]
+    #[cfg_attr(all(feature = "sim", feature = "deep"), arg(default_value = luc::deep::eval::EPISODES.to_string()))]
+    episodes: Option<usize>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// The confidence of the comparison section's intervals (its tests are at level 1 − this),
     /// in [0.5, 1 − 1e-9].
-    #[arg(long, default_value_t = 0.95)]
-    confidence: f64,
+    #[arg(long)]
+    #[cfg_attr(all(feature = "sim", feature = "deep"), arg(default_value = luc::deep::bench::CONFIDENCE.to_string()))]
+    confidence: Option<f64>,
     #[command(flatten)]
     torch: TorchArgs,
     /// What goes to standard output: the table (md) or every evaluation (json).
@@ -70,6 +74,17 @@ struct BenchArgs {
     /// atomically.
     #[arg(long)]
     out: Option<PathBuf>,
+}
+
+#[cfg(all(feature = "sim", feature = "deep"))]
+impl BenchArgs {
+    fn episodes(&self) -> usize {
+        self.episodes.unwrap_or(luc::deep::eval::EPISODES)
+    }
+
+    fn confidence(&self) -> f64 {
+        self.confidence.unwrap_or(luc::deep::bench::CONFIDENCE)
+    }
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -116,7 +131,7 @@ pub fn run(a: Args) -> Outcome {
         | BenchCommand::Ood { common, .. }
         | BenchCommand::Attack { common, .. } => common,
     };
-    bench::check_confidence(common.confidence)?;
+    bench::check_confidence(common.confidence())?;
     let (name, agents, rows, common) = match c {
         BenchCommand::Noisy { cells, common } => {
             let dev = common.torch.device()?;
@@ -134,7 +149,7 @@ pub fn run(a: Args) -> Outcome {
             }
             let cells: Vec<(String, f64, &Agent)> =
                 agents.iter().map(|(n, r, a)| (n.clone(), *r, a)).collect();
-            let table = bench::noisy(&cells, common.episodes, common.seed, common.confidence)?;
+            let table = bench::noisy(&cells, common.episodes(), common.seed, common.confidence())?;
             return write(&table, &common);
         }
         BenchCommand::Ood {
@@ -167,9 +182,9 @@ pub fn run(a: Args) -> Outcome {
         name,
         &named,
         &rows,
-        common.episodes,
+        common.episodes(),
         common.seed,
-        common.confidence,
+        common.confidence(),
     )?;
     write(&table, &common)
 }

@@ -49,8 +49,9 @@ struct CollectArgs {
     #[arg(long, value_enum)]
     kind: DatasetKindArg,
     /// Number of rows.
-    #[arg(long, default_value_t = 1_000_000)]
-    size: usize,
+    #[arg(long)]
+    #[cfg_attr(feature = "sim", arg(default_value = luc::data::collect::ROWS.to_string()))]
+    size: Option<usize>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// The behaviour policy (medium, expert, medium-replay: the medium policy).
@@ -122,7 +123,7 @@ fn collect(c: CollectArgs) -> Outcome {
         anyhow::bail!("--accept-rerun is for --kind medium-replay only");
     }
     let d = match c.kind {
-        DatasetKindArg::Random => collect(k, DatasetKind::Random, c.size, c.seed, true)?,
+        DatasetKindArg::Random => collect(k, DatasetKind::Random, c.size(), c.seed, true)?,
         _ => policy_collect(&c)?,
     };
     luc::data::h5::write_d4rl(&c.output, &d)?;
@@ -135,6 +136,13 @@ fn collect(c: CollectArgs) -> Outcome {
         rets.iter().sum::<f64>() / rets.len().max(1) as f64
     );
     success()
+}
+
+#[cfg(feature = "sim")]
+impl CollectArgs {
+    fn size(&self) -> usize {
+        self.size.unwrap_or(luc::data::collect::ROWS)
+    }
 }
 
 #[cfg(all(feature = "sim", not(feature = "deep")))]
@@ -163,14 +171,14 @@ fn policy_collect(c: &CollectArgs) -> anyhow::Result<luc::data::D4rlArrays> {
         }
         Ok(b)
     };
-    if c.size == 0 {
+    if c.size() == 0 {
         anyhow::bail!("--size must be at least 1");
     }
     // One observation per forward pass: libtorch's thread pool only adds synchronisation (its
     // OpenMP threads spin-waited 96 % of the time with two collections on two cores).
     // medium-replay sets the SAC run's own count.
     tch::set_num_threads(1);
-    let (size, seed) = (c.size, c.seed);
+    let (size, seed) = (c.size(), c.seed);
     Ok(match c.kind {
         DatasetKindArg::Medium | DatasetKindArg::Expert => {
             let name = if matches!(c.kind, DatasetKindArg::Medium) {

@@ -9,8 +9,9 @@ use std::path::PathBuf;
 #[cfg_attr(not(all(feature = "sim", feature = "deep")), allow(dead_code))]
 pub struct Args {
     checkpoint: PathBuf,
-    #[arg(long, default_value_t = 10)]
-    episodes: usize,
+    #[arg(long)]
+    #[cfg_attr(all(feature = "sim", feature = "deep"), arg(default_value = luc::deep::eval::EPISODES.to_string()))]
+    episodes: Option<usize>,
     /// Episode k resets with seed SEED + k.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -29,7 +30,7 @@ pub fn run(_: Args) -> Outcome {
 pub fn run(a: Args) -> Outcome {
     use luc::deep::{checkpoint, eval};
     luc::deep::tune_allocator();
-    let (episodes, seed) = (a.episodes, a.seed);
+    let (episodes, seed) = (a.episodes.unwrap_or(eval::EPISODES), a.seed);
     if episodes == 0 {
         anyhow::bail!("--episodes must be at least 1");
     }

@@ -2,6 +2,8 @@
 
 use super::Outcome;
 use clap::Subcommand;
+#[cfg(all(feature = "sim", feature = "deep"))]
+use luc::deep::behaviour::SacOptions;
 use std::path::PathBuf;
 
 /// Online SAC for behaviour policies (needs `--features sim,deep`).
@@ -23,17 +25,21 @@ enum SacCommand {
         #[arg(long)]
         env: String,
         /// Environment steps.
-        #[arg(long, default_value_t = 300_000)]
-        steps: u64,
+        #[arg(long)]
+        #[cfg_attr(all(feature = "sim", feature = "deep"), arg(default_value = SacOptions::STEPS.to_string()))]
+        steps: Option<u64>,
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// Uniformly random actions for this many first steps.
-        #[arg(long, default_value_t = 10_000)]
-        start_steps: u64,
-        #[arg(long, default_value_t = 5000)]
-        eval_every: u64,
-        #[arg(long, default_value_t = 5)]
-        eval_episodes: usize,
+        #[arg(long)]
+        #[cfg_attr(all(feature = "sim", feature = "deep"), arg(default_value = SacOptions::START_STEPS.to_string()))]
+        start_steps: Option<u64>,
+        #[arg(long)]
+        #[cfg_attr(all(feature = "sim", feature = "deep"), arg(default_value = SacOptions::EVAL_EVERY.to_string()))]
+        eval_every: Option<u64>,
+        #[arg(long)]
+        #[cfg_attr(all(feature = "sim", feature = "deep"), arg(default_value = SacOptions::EVAL_EPISODES.to_string()))]
+        eval_episodes: Option<usize>,
         /// libtorch's intra-op threads (recorded: re-creating medium-replay uses the same).
         #[arg(long)]
         threads: Option<i32>,
@@ -59,7 +65,7 @@ pub fn run(_: Args) -> Outcome {
 
 #[cfg(all(feature = "sim", feature = "deep"))]
 pub fn run(a: Args) -> Outcome {
-    use luc::deep::behaviour::{BehaviourPolicy, SacOptions, sac_train};
+    use luc::deep::behaviour::{BehaviourPolicy, sac_train};
     luc::deep::tune_allocator();
     match a.command {
         SacCommand::Train {
@@ -73,13 +79,14 @@ pub fn run(a: Args) -> Outcome {
             out,
         } => {
             super::set_threads(threads)?;
-            if eval_every == 0 || eval_episodes == 0 {
+            if eval_every == Some(0) || eval_episodes == Some(0) {
                 anyhow::bail!("--eval-every and --eval-episodes must be at least 1");
             }
+            let steps = steps.unwrap_or(SacOptions::STEPS);
             let mut o = SacOptions::new(&env, steps, seed)?;
-            o.start_steps = start_steps;
-            o.eval_every = eval_every;
-            o.eval_episodes = eval_episodes;
+            o.start_steps = start_steps.unwrap_or(o.start_steps);
+            o.eval_every = eval_every.unwrap_or(o.eval_every);
+            o.eval_episodes = eval_episodes.unwrap_or(o.eval_episodes);
             let out = out.unwrap_or_else(|| PathBuf::from(format!("runs/sac-{env}-s{seed}")));
             let s = sac_train(&o, &out, true)?;
             println!("| step | mean return | normalised score |");

@@ -1,7 +1,7 @@
 //! `luc verify`: re-checks an LP certificate of `luc lp` from the file alone, exactly.
 
 use super::{Format, Outcome, exit, print_json};
-use luc::solve::lp::{LpCertificate, verify};
+use luc::solve::lp::{LpCertificate, VERIFY_TOLERANCE, verify};
 use std::path::PathBuf;
 
 /// Re-check an LP certificate of `luc lp` from the file alone, in exact arithmetic: the
@@ -11,7 +11,7 @@ use std::path::PathBuf;
 pub struct Args {
     certificate: PathBuf,
     /// Largest residual, gap and interval width accepted.
-    #[arg(long, default_value_t = 1e-7)]
+    #[arg(long, default_value_t = VERIFY_TOLERANCE)]
     tol: f64,
     #[arg(long, value_enum, default_value = "md")]
     format: Format,

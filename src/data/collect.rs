@@ -37,6 +37,9 @@ impl DatasetKind {
     }
 }
 
+/// Rows of a collected dataset unless told otherwise: D4RL's one million.
+pub const ROWS: usize = 1_000_000;
+
 /// Collects `size` rows of uniformly random actions (`random`) on environment `env`, seeded:
 /// episode `k` resets with seed `seed + k`, actions come from a ChaCha8 stream seeded by `seed`.
 /// The policy-generated kinds are collected by `deep::behaviour` from behaviour checkpoints.

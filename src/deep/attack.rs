@@ -28,6 +28,9 @@ impl Attack {
     }
 }
 
+/// The budgets ε of `luc bench attack` unless told otherwise (0: no attack).
+pub const BUDGETS: [f64; 5] = [0.0, 0.05, 0.1, 0.15, 0.2];
+
 /// Random candidates per state of the zero-order attacks (RORL's 50).
 pub const CANDIDATES: i64 = 50;
 

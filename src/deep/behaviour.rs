@@ -79,6 +79,15 @@ pub struct SacOptions {
 }
 
 impl SacOptions {
+    /// Environment steps of a behaviour-policy run.
+    pub const STEPS: u64 = 300_000;
+    /// Uniformly random actions for this many first steps.
+    pub const START_STEPS: u64 = 10_000;
+    /// Steps between evaluations of the deterministic actor.
+    pub const EVAL_EVERY: u64 = 5000;
+    /// Episodes per evaluation.
+    pub const EVAL_EPISODES: usize = 5;
+
     /// The defaults for `env`: K = 2, 2 × 256, batch 256, lr 3e-4, γ 0.99, τ 5e-3, automatic
     /// entropy tuning.
     pub fn new(env: &str, steps: u64, seed: u64) -> Result<SacOptions> {
@@ -99,10 +108,10 @@ impl SacOptions {
             env: env.into(),
             seed,
             steps,
-            start_steps: 10_000,
+            start_steps: Self::START_STEPS,
             update_after: 1000,
-            eval_every: 5000,
-            eval_episodes: 5,
+            eval_every: Self::EVAL_EVERY,
+            eval_episodes: Self::EVAL_EPISODES,
             config: c,
         })
     }

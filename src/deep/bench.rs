@@ -37,6 +37,12 @@ use crate::sim::MAX_EPISODE_STEPS;
 use crate::stats::{self, Interval};
 use serde::Serialize;
 
+/// The confidence of the comparison intervals unless told otherwise.
+pub const CONFIDENCE: f64 = 0.95;
+
+/// The rows of `luc bench ood` unless told otherwise: none, then the three Table 5 levels.
+pub const OOD_LEVELS: [usize; 4] = [0, 1, 2, 3];
+
 /// The rows of `luc bench ood`: each of `levels` (0 none, 1–3 the Table 5 levels of `env`, weakest
 /// first), the perturbation noise of level l seeded from `(seed, l)`.
 pub fn ood_rows(env: &str, levels: &[usize], seed: u64) -> Result<Vec<(String, Conditions)>> {

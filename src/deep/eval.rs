@@ -25,6 +25,9 @@ pub struct Evaluation {
     pub std_normalized: f64,
 }
 
+/// Episodes per evaluation of a policy (per condition in `luc bench`) unless told otherwise.
+pub const EPISODES: usize = 10;
+
 /// Runs `episodes` episodes with the deterministic policy `tanh(mean)` (clipped to the action
 /// bounds by the environment), all episodes in lockstep so that the actor runs once per step on
 /// the live episodes; episode `k` resets with `seeds(k)`.

@@ -819,6 +819,9 @@ fn fabs(r: &Rational) -> f64 {
     rational_to_f64(&r.abs())
 }
 
+/// The largest residual, duality gap and interval width [`verify`] accepts unless told otherwise.
+pub const VERIFY_TOLERANCE: f64 = 1e-7;
+
 /// Re-checks an LP certificate from the file alone, exactly.
 pub fn verify(cert: &LpCertificate, tol: f64) -> Result<VerifyReport> {
     if cert.format != FORMAT {
