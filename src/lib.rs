@@ -22,6 +22,7 @@
 //! | Prop. 2, Thm. 2 and the lemmas on random problems, the β sweep, decided/measured | [`experiment`] |
 //! | Def. 2 exported for PRISM / Storm | [`export`] |
 //! | D4RL-layout offline datasets (HDF5) | [`data`] |
+//! | phase timings and peak memory of a run | [`timing`] |
 //! | MuJoCo locomotion environments (feature `sim`) | `sim` |
 //! | the deep agent on libtorch (feature `deep`) | `deep` |
 //!
@@ -48,6 +49,7 @@ pub mod sim;
 pub mod solve;
 pub mod stats;
 pub mod theory;
+pub mod timing;
 pub mod uncertainty;
 
 pub use error::{Error, Result};

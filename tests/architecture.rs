@@ -239,6 +239,7 @@ fn the_low_modules_import_nothing_above_them() {
         ("stats", &["error"][..]),
         ("io", &["error"][..]),
         ("hash", &[][..]),
+        ("timing", &[][..]),
     ] {
         for (to, file) in imports_of(&c, module) {
             assert!(

@@ -3,12 +3,13 @@
 
 use super::{Format, Outcome, Reading, exit, load, write_atomic};
 use luc::certificate::{OutputFormat, Report, certify, render};
-use luc::fixture::{AnyInstance, parse_cli_threshold};
+use luc::fixture::{self as fixture, AnyInstance, parse_cli_threshold};
 use luc::mdp::Instance;
 use luc::num::Scalar;
 use luc::theory::Settings;
+use luc::timing::Phases;
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Check Definitions 1–3, Theorem 1, Lemma 2, Propositions 1 and 3 on a fixture and print the
 /// certificate. Exit 0: the policy is reliable and Lyapunov; 1: a claim about it fails or is
@@ -36,6 +37,10 @@ pub struct Args {
     /// Write the certificate to this file (atomically) instead of standard output.
     #[arg(long, short)]
     output: Option<PathBuf>,
+    /// Print where the time and memory went, phase by phase (read, parse, build, each claim,
+    /// render, write), to standard error.
+    #[arg(long)]
+    timings: bool,
 }
 
 pub fn run(a: Args) -> Outcome {
@@ -47,13 +52,36 @@ pub fn run(a: Args) -> Outcome {
     {
         anyhow::bail!("--horizon: {h} is larger than the maximum 64");
     }
-    match load(a.fixture.as_deref())? {
-        AnyInstance::Exact(i) => check(i, &a),
-        AnyInstance::Float(i) => check(i, &a),
+    let mut phases = Phases::new();
+    let inst = match a.fixture.as_deref().map(Path::new) {
+        Some(p) if a.timings && p.exists() => load_phased(p, &mut phases)?,
+        _ => phases.time("read, parse, build", || load(a.fixture.as_deref()))?,
+    };
+    match inst {
+        AnyInstance::Exact(i) => check(i, &a, phases),
+        AnyInstance::Float(i) => check(i, &a, phases),
     }
 }
 
-fn check<S: Scalar>(mut inst: Instance<S>, a: &Args) -> Outcome {
+/// [`luc::fixture::load`] with each stage as its own phase.
+fn load_phased(path: &Path, phases: &mut Phases) -> anyhow::Result<AnyInstance> {
+    let text =
+        std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    phases.mark("read");
+    let file = path.display().to_string();
+    let stem = path
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("fixture");
+    let raw = fixture::parse_raw(&text, &file)?;
+    drop(text);
+    phases.mark("parse");
+    let inst = fixture::build_any(raw, &file, stem)?;
+    phases.mark("build");
+    Ok(inst)
+}
+
+fn check<S: Scalar>(mut inst: Instance<S>, a: &Args, mut phases: Phases) -> Outcome {
     if let Some(t) = &a.threshold {
         let c: S = parse_cli_threshold(t, "--threshold")?;
         inst.threshold = Some(c);
@@ -69,6 +97,7 @@ fn check<S: Scalar>(mut inst: Instance<S>, a: &Args) -> Outcome {
         ..Settings::default()
     };
     let report: Report<S> = certify(&inst, &settings)?;
+    phases.mark("certify");
     let text = render(
         &inst,
         &report,
@@ -77,6 +106,7 @@ fn check<S: Scalar>(mut inst: Instance<S>, a: &Args) -> Outcome {
             Format::Md => OutputFormat::Markdown,
         },
     );
+    phases.mark("render");
     match &a.output {
         Some(p) => {
             write_atomic(p, text.as_bytes())?;
@@ -100,6 +130,10 @@ fn check<S: Scalar>(mut inst: Instance<S>, a: &Args) -> Outcome {
             // A closed pipe (e.g. `| head`) is not an error of the check.
             let _ = out.write_all(text.as_bytes());
         }
+    }
+    phases.mark("write");
+    if a.timings {
+        eprint!("{}", phases.markdown());
     }
     exit(report.certificate.summary.exit_code as u8)
 }
