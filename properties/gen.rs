@@ -13,6 +13,7 @@
 
 #![allow(dead_code)]
 
+use luc::certificate::ClaimId;
 use luc::mdp::{DatasetStates, Instance, Policy, Sample, TabularMdp, ZetaSource};
 use luc::num::Rational;
 use num_bigint::BigInt;
@@ -555,7 +556,7 @@ pub struct Found {
 impl Found {
     /// Reports the search effort and asserts that the minimised instance is certified as a
     /// counterexample to `claim`.
-    pub fn assert_refutes(&self, claim: &str) {
+    pub fn assert_refutes(&self, claim: ClaimId) {
         eprintln!(
             "{claim}: first counterexample at case {} of {}; proptest shrank it within {} evaluations to {:?}; minimise took {} steps to {:?}",
             self.first_at,
@@ -567,8 +568,8 @@ impl Found {
         );
         assert!(self.first_at >= 1 && self.first_at <= self.budget as usize);
         let rep = certify(&self.case.0);
-        assert_eq!(rep.certificate.claims[claim].holds, Some(false), "{claim}");
-        assert!(rep.certificate.claims[claim].counterexample, "{claim}");
+        assert_eq!(rep.certificate.claim(claim).holds, Some(false), "{claim}");
+        assert!(rep.certificate.claim(claim).counterexample, "{claim}");
     }
 
     /// How the counterexample was found, for the fixture's description: the search `test` in

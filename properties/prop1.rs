@@ -4,6 +4,7 @@
 //! fixed point `W = νX.{ s : ∃a, ζ(s,a) ≤ c ∧ supp P(·|s,a) ⊆ X }` has an action with `ζ(s,a) > c`.
 
 use crate::r#gen::{self as g, Shape};
+use luc::certificate::ClaimId;
 use luc::mdp::{Instance, dataset_states};
 use luc::num::{Rational, Scalar, Tri};
 use luc::theory::bellman::{Improvement, policy_iteration};
@@ -204,7 +205,7 @@ proptest! {
 /// reliable; the shrunk instance is certified as a `prop1.existence` counterexample.
 #[test]
 fn prop1_existence_search_finds_counterexample() {
-    existence_search().assert_refutes("prop1.existence");
+    existence_search().assert_refutes(ClaimId::Prop1Existence);
 }
 
 /// Regression: the committed counterexample to Prop. 1
@@ -214,9 +215,9 @@ fn prop1_existence_search_finds_counterexample() {
 fn prop1_existence_counterexample_fixture() {
     let inst = g::load_exact(EXISTENCE_FIXTURE);
     let rep = g::certify(&inst);
-    let claims = &rep.certificate.claims;
-    assert_eq!(claims["prop1.existence"].holds, Some(false));
-    assert!(claims["prop1.existence"].counterexample);
+    let cert = &rep.certificate;
+    assert_eq!(cert.claim(ClaimId::Prop1Existence).holds, Some(false));
+    assert!(cert.claim(ClaimId::Prop1Existence).counterexample);
     assert_eq!(rep.prop1.implication.hypothesis, Tri::True);
     assert!(!rep.prop1.blocking.is_empty());
     let (n, m) = (inst.mdp.n_states, inst.mdp.n_actions);

@@ -9,6 +9,7 @@
 //! confirmed", extended to the successors; it is a property of the policy's support, not of LUC.
 
 use crate::r#gen::{self as g, Shape};
+use luc::certificate::ClaimId;
 use luc::experiment::prop2::{FailureKind, Prop2Config, Reading, refuted_as};
 use luc::fixture::{AnyInstance, load};
 use luc::mdp::{DatasetStates, Instance, Sample, dataset_states, zeta_pi};
@@ -264,7 +265,7 @@ fn committed_counterexamples_are_reproduced_by_luc() {
         assert_eq!(got.zeta, fx.zeta, "{}: ζ", c.file);
         assert_eq!(got.threshold, fx.threshold, "{}: c", c.file);
         let rep = g::certify(&fx);
-        let claim = &rep.certificate.claims["def3.lyapunov"];
+        let claim = rep.certificate.claim(ClaimId::Def3Lyapunov);
         assert_eq!(
             claim.holds,
             Some(false),
@@ -272,7 +273,7 @@ fn committed_counterexamples_are_reproduced_by_luc() {
             c.file
         );
         // The certificate's own `def3.exists` agrees with the kind.
-        let exists = &rep.certificate.claims["def3.exists"];
+        let exists = rep.certificate.claim(ClaimId::Def3Exists);
         assert_eq!(
             exists.holds,
             Some(c.kind == FailureKind::Genuine),

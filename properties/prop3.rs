@@ -6,6 +6,7 @@
 //! decision against trajectory enumeration and against an independent long propagation.
 
 use crate::r#gen::{self as g, Shape};
+use luc::certificate::ClaimId;
 use luc::mdp::{Instance, dataset_states};
 use luc::num::{Rational, Scalar, Tri};
 use luc::theory::prop3::{Prop3Verdict, Settled, check_prop3};
@@ -238,7 +239,7 @@ proptest! {
 /// `prop3.bound` counterexample.
 #[test]
 fn prop3_bound_search_finds_counterexample() {
-    bound_search().assert_refutes("prop3.bound");
+    bound_search().assert_refutes(ClaimId::Prop3Bound);
 }
 
 /// Regression: the committed counterexample to Prop. 3's bound
@@ -248,9 +249,9 @@ fn prop3_bound_search_finds_counterexample() {
 fn prop3_bound_counterexample_fixture() {
     let inst = g::load_exact(BOUND_FIXTURE);
     let rep = g::certify(&inst);
-    let claims = &rep.certificate.claims;
-    assert_eq!(claims["prop3.bound"].holds, Some(false));
-    assert!(claims["prop3.bound"].counterexample);
+    let cert = &rep.certificate;
+    assert_eq!(cert.claim(ClaimId::Prop3Bound).holds, Some(false));
+    assert!(cert.claim(ClaimId::Prop3Bound).counterexample);
     assert_eq!(rep.prop3.hypothesis, Tri::True);
     assert_eq!(rep.prop3.identity, Tri::True);
     assert_ne!(rep.prop3.closed_variant, Tri::False);
@@ -322,7 +323,7 @@ fn prop3_late_violations_are_found() {
     for (k, zk) in [(8usize, "512"), (66, "147573952589676412928")] {
         let inst = late_chain(k, zk);
         let rep = g::certify(&inst);
-        let cl = &rep.certificate.claims["prop3.bound"];
+        let cl = rep.certificate.claim(ClaimId::Prop3Bound);
         assert_eq!(cl.holds, Some(false), "k = {k}");
         assert_eq!(cl.status, "falsified");
         assert!(cl.counterexample);
@@ -338,7 +339,7 @@ fn prop3_late_violations_are_found() {
 fn prop3_holds_for_every_t_when_the_margin_settles_it() {
     let inst = late_chain(66, "147573952589676412924");
     let rep = g::certify(&inst);
-    let cl = &rep.certificate.claims["prop3.bound"];
+    let cl = rep.certificate.claim(ClaimId::Prop3Bound);
     assert_eq!((cl.holds, cl.status), (Some(true), "verified"));
     assert!(rep.prop3.complete && rep.prop3.longest_checked >= 66);
     assert!(
@@ -359,7 +360,7 @@ fn prop3_capped_is_bounded_not_verified() {
         ..Default::default()
     };
     let rep = luc::certificate::certify(&inst, &settings).unwrap();
-    let cl = &rep.certificate.claims["prop3.bound"];
+    let cl = rep.certificate.claim(ClaimId::Prop3Bound);
     assert_eq!((cl.holds, cl.status), (None, "bounded"));
     assert_eq!(rep.prop3.covered_length, Some(10));
     assert!(cl.reading.contains("covered T ≤ 10"), "{}", cl.reading);
@@ -418,7 +419,7 @@ fn prop3_tight_limits() {
     ];
     for (rows, z3, holds, settled) in cases {
         let rep = tight(&rows, z3);
-        let cl = &rep.certificate.claims["prop3.bound"];
+        let cl = rep.certificate.claim(ClaimId::Prop3Bound);
         assert_eq!(cl.holds, holds, "{rows} ζ(s3) = {z3}: {}", cl.reading);
         assert_eq!(rep.prop3.starts[0].settled, settled, "{rows} ζ(s3) = {z3}");
         assert_eq!(rep.prop3.starts[0].limit_margin, g::int(0));
@@ -448,7 +449,7 @@ fn prop3_negative_limit_past_the_cap_is_falsified_at_a_named_t() {
         ..Default::default()
     };
     let rep = luc::certificate::certify(&inst, &capped).unwrap();
-    let cl = &rep.certificate.claims["prop3.bound"];
+    let cl = rep.certificate.claim(ClaimId::Prop3Bound);
     assert_eq!((cl.holds, cl.status), (Some(false), "falsified"));
     assert!(cl.counterexample);
     assert_eq!(rep.prop3.first_fails_by, Some((0, 2)));
@@ -483,12 +484,15 @@ fn prop3_f64_near_tight_limits_are_not_verified() {
             luc::fixture::AnyInstance::Exact(i) => g::certify(&i),
             _ => unreachable!(),
         };
-        assert_eq!(exact.certificate.claims["prop3.bound"].holds, Some(false));
+        assert_eq!(
+            exact.certificate.claim(ClaimId::Prop3Bound).holds,
+            Some(false)
+        );
         let float = match luc::fixture::parse(f64_text, "f", "f").unwrap() {
             luc::fixture::AnyInstance::Float(i) => g::certify(&i),
             _ => unreachable!(),
         };
-        let cl = &float.certificate.claims["prop3.bound"];
+        let cl = float.certificate.claim(ClaimId::Prop3Bound);
         assert_ne!(cl.holds, Some(true), "{}", cl.reading);
     }
 }

@@ -3,6 +3,7 @@
 //! `thm1.reachable` (closed-loop Lyapunov decrease on `Reach_π(D ∩ G)` ⇒ reliable, any MDP).
 
 use crate::r#gen::{self as g, Shape};
+use luc::certificate::ClaimId;
 use luc::mdp::{Instance, dataset_states};
 use luc::num::{Rational, Scalar, Tri};
 use luc::theory::lyapunov::check_lyapunov;
@@ -137,7 +138,7 @@ proptest! {
 /// the instance it shrinks to is certified as a counterexample.
 #[test]
 fn literal_thm1_search_finds_counterexample() {
-    literal_search().assert_refutes("thm1.literal");
+    literal_search().assert_refutes(ClaimId::Thm1Literal);
 }
 
 /// Regression: the committed counterexample to Theorem 1 as printed
@@ -149,17 +150,17 @@ fn thm1_literal_counterexample_fixture() {
     let inst = g::load_exact(LITERAL_FIXTURE);
     assert!(inst.mdp.is_deterministic());
     let rep = g::certify(&inst);
-    let claims = &rep.certificate.claims;
-    assert_eq!(claims["thm1.literal"].holds, Some(false));
-    assert!(claims["thm1.literal"].counterexample);
-    assert_eq!(claims["def3.lyapunov"].holds, Some(true));
-    assert_eq!(claims["def2.reliable"].holds, Some(false));
-    assert!(!claims["thm1.reachable"].counterexample);
+    let cert = &rep.certificate;
+    assert_eq!(cert.claim(ClaimId::Thm1Literal).holds, Some(false));
+    assert!(cert.claim(ClaimId::Thm1Literal).counterexample);
+    assert_eq!(cert.claim(ClaimId::Def3Lyapunov).holds, Some(true));
+    assert_eq!(cert.claim(ClaimId::Def2Reliable).holds, Some(false));
+    assert!(!cert.claim(ClaimId::Thm1Reachable).counterexample);
     assert!(
         rep.certificate
             .summary
             .counterexamples
-            .contains(&"thm1.literal".to_string())
+            .contains(&ClaimId::Thm1Literal)
     );
 }
 

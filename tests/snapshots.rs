@@ -2,7 +2,7 @@
 //! fixture. A new fixture without a reviewed snapshot fails under CI (insta refuses to write
 //! snapshots when `CI` is set).
 
-use luc::certificate::{OutputFormat, certify_any};
+use luc::certificate::{ClaimId, OutputFormat, certify_any};
 use luc::fixture;
 use luc::theory::Settings;
 use std::path::Path;
@@ -45,7 +45,7 @@ fn counterexample_fixtures() {
 }
 
 /// `(name, reliable, lyapunov, refuted claims)`.
-type Expect<'a> = (&'a str, Option<bool>, Option<bool>, &'a [&'a str]);
+type Expect<'a> = (&'a str, Option<bool>, Option<bool>, &'a [ClaimId]);
 
 /// The verdicts each teaching example exists to show (the pages in `theory/` explain them).
 #[test]
@@ -53,26 +53,31 @@ fn teaching_verdicts() {
     use luc::fixture::AnyInstance;
     let expect: &[Expect] = &[
         ("figure1-lyapunov", Some(true), Some(true), &[]),
-        ("figure1-myopic", Some(false), Some(false), &["prop3.bound"]),
+        (
+            "figure1-myopic",
+            Some(false),
+            Some(false),
+            &[ClaimId::Prop3Bound],
+        ),
         (
             "thm1-gap",
             Some(false),
             Some(true),
-            &["thm1.literal", "prop3.bound"],
+            &[ClaimId::Thm1Literal, ClaimId::Prop3Bound],
         ),
         ("stochastic-support", Some(false), Some(false), &[]),
         (
             "no-reliable-policy",
             Some(false),
             Some(false),
-            &["prop1.existence"],
+            &[ClaimId::Prop1Existence],
         ),
         ("vacuous-region", None, Some(false), &[]),
         (
             "prop3-escape",
             Some(false),
             Some(true),
-            &["thm1.literal", "prop3.bound"],
+            &[ClaimId::Thm1Literal, ClaimId::Prop3Bound],
         ),
         ("bellman-gap", Some(true), Some(true), &[]),
         ("figure1-offline", Some(true), Some(false), &[]),
@@ -101,11 +106,7 @@ fn teaching_verdicts() {
         let s = &s;
         assert_eq!(s.reliable, *reliable, "{name}: reliable");
         assert_eq!(s.lyapunov, *lyapunov, "{name}: lyapunov");
-        assert_eq!(
-            s.counterexamples,
-            cex.iter().map(|x| x.to_string()).collect::<Vec<_>>(),
-            "{name}"
-        );
+        assert_eq!(s.counterexamples, *cex, "{name}");
     }
 }
 
@@ -122,7 +123,7 @@ fn thm1_gap_refutes_under_both_readings() {
     for reading in [DatasetStates::First, DatasetStates::FirstAndNext] {
         i.dataset_states = reading;
         let r = luc::certificate::certify(&i, &Settings::default()).unwrap();
-        let lit = &r.certificate.claims["thm1.literal"];
+        let lit = r.certificate.claim(ClaimId::Thm1Literal);
         assert_eq!(lit.holds, Some(false), "{reading:?}");
         assert!(lit.counterexample, "{reading:?}");
         assert_eq!(r.certificate.model.dataset_states, reading.name());

@@ -1,7 +1,7 @@
 //! The Markdown certificate, for a person: the verdicts first, then each counterexample as a
 //! readable trajectory with the numbers that break it.
 
-use super::Report;
+use super::{ClaimId, Report};
 use crate::mdp::Instance;
 use crate::num::{Scalar, Tri};
 use crate::theory::Trajectory;
@@ -188,16 +188,18 @@ fn header<S: Scalar>(o: &mut String, p: &Page<S>) {
             Some(t) => format!("f64, comparisons within tolerance {t:e} are undecided"),
         }
     );
+    let def2 = cert.claim(ClaimId::Def2Reliable);
+    let def3 = cert.claim(ClaimId::Def3Lyapunov);
     let _ = writeln!(
         o,
         "**Policy: {}, {}.**",
-        match (cert.summary.reliable, cert.claims["def2.reliable"].status) {
+        match (cert.summary.reliable, def2.status) {
             (Some(true), _) => "reliable",
             (Some(false), _) => "NOT reliable",
             (None, "vacuous") => "reliable only vacuously (D ∩ G = ∅)",
             (None, _) => "reliability undecided",
         },
-        match (cert.summary.lyapunov, cert.claims["def3.lyapunov"].status) {
+        match (cert.summary.lyapunov, def3.status) {
             (Some(true), _) => "Lyapunov",
             (Some(false), _) => "NOT Lyapunov",
             (None, "vacuous") => "Lyapunov only vacuously (D = ∅)",

@@ -17,6 +17,8 @@
 pub mod claims;
 pub mod markdown;
 
+pub use claims::ClaimId;
+
 use crate::error::{Error, Result};
 use crate::mdp::{Instance, dataset_states};
 use crate::num::{Scalar, Tri};
@@ -113,7 +115,7 @@ pub struct Summary {
     /// `D ∩ G = ∅`: Def. 2 holds of nothing, so nothing about the policy was certified.
     pub vacuous: bool,
     /// Ids of the claims this instance refutes.
-    pub counterexamples: Vec<String>,
+    pub counterexamples: Vec<ClaimId>,
     /// `0` reliable and Lyapunov, both decided and not vacuous; `1` otherwise.
     pub exit_code: i32,
 }
@@ -131,7 +133,15 @@ pub struct Certificate {
     pub settings: Settings,
     pub model: ModelInfo,
     pub summary: Summary,
-    pub claims: IndexMap<String, Claim>,
+    pub claims: IndexMap<ClaimId, Claim>,
+}
+
+impl Certificate {
+    /// The entry of a claim. Panics on the two ids only the statistical certificate reports
+    /// (`def2.perturbed`, `def2.recovery`).
+    pub fn claim(&self, id: ClaimId) -> &Claim {
+        &self.claims[&id]
+    }
 }
 
 /// The typed verdicts behind a certificate (for renderers and tests).
@@ -259,10 +269,10 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
     );
     let prop1 = check_prop1(mdp, &inst.zeta, &c, &inst.dataset, &d, tol);
 
-    let mut claims: IndexMap<String, Claim> = IndexMap::new();
+    let mut claims: IndexMap<ClaimId, Claim> = IndexMap::new();
     let reading_d = format!("s ∈ D: {}", inst.dataset_states.name());
     claims.insert(
-        "def1.region".into(),
+        ClaimId::Def1Region,
         Claim::new(
             "G_f(π) = { s : ζ_f(s,π) ≤ c }, ζ_f(s,π) = E_{a∼π(·|s)} ζ_f(s,a)",
             "Eq. 2",
@@ -288,7 +298,7 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
         // D ∩ G = ∅: the quantifier ranges over nothing.
         d2 = d2.status("vacuous");
     }
-    claims.insert("def2.reliable".into(), d2);
+    claims.insert(ClaimId::Def2Reliable, d2);
     // D ⊆ G, and everything reachable from D stays in G.
     let (strong_holds, strong_exit) = def2_strong(inst, &g, &d);
     let mut d2s = Claim::new(
@@ -300,11 +310,11 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
     if d.is_empty() {
         d2s = d2s.status("vacuous");
     }
-    claims.insert("def2.strong".into(), d2s);
+    claims.insert(ClaimId::Def2Strong, d2s);
     // Def. 3 quantifies over D: with D = ∅ it says nothing.
     let def3_claim = |c: Claim| if d.is_empty() { c.status("vacuous") } else { c };
     claims.insert(
-        "def3.cond1".into(),
+        ClaimId::Def3Cond1,
         def3_claim(Claim::new(
             "∀ s ∈ D: ζ_f(s,π) ≤ c",
             reading_d.clone(),
@@ -313,7 +323,7 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
         )),
     );
     claims.insert(
-        "def3.cond2".into(),
+        ClaimId::Def3Cond2,
         def3_claim(Claim::new(
             "∀ s ∈ D: max_{â ∈ supp π(·|s)} ζ_f(M(s,â),π) ≤ ζ_f(s,π)",
             format!(
@@ -329,7 +339,7 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
         )),
     );
     claims.insert(
-        "def3.lyapunov".into(),
+        ClaimId::Def3Lyapunov,
         def3_claim(Claim::new(
             "π is a Lyapunov policy: Def. 3 (1) ∧ (2)",
             reading_d.clone(),
@@ -338,7 +348,7 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
         )),
     );
     claims.insert(
-        "def3.exists".into(),
+        ClaimId::Def3Exists,
         def3_claim(Claim::new(
             "∃ π: π is a Lyapunov policy (Def. 3 (1) ∧ (2)) for this f, D and c",
             format!(
@@ -392,7 +402,7 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
         // No logged support pair: nothing was checked.
         emp = emp.status("vacuous");
     }
-    claims.insert("def3.empirical".into(), emp);
+    claims.insert(ClaimId::Def3Empirical, emp);
     let mut lit = Claim::new(
         "In a deterministic MDP, a Lyapunov policy (Def. 3) is reliable (Def. 2)",
         "as printed; not applicable to stochastic MDPs",
@@ -404,7 +414,7 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
     if !thm1.implication.applicable {
         lit = lit.status("not_applicable");
     }
-    claims.insert("thm1.literal".into(), lit);
+    claims.insert(ClaimId::Thm1Literal, lit);
     let mut var = Claim::new(
         "If ζ(s',π) ≤ ζ(s,π) for every s reachable from D ∩ G under π, â ∈ supp π(·|s), s' ∈ supp P(·|s,â), then π is reliable",
         "proved variant (theory/thm1.md); any MDP, Def. 3 (1) not needed",
@@ -416,7 +426,7 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
     if def2.starts.is_empty() {
         var = var.status("vacuous");
     }
-    claims.insert("thm1.reachable".into(), var);
+    claims.insert(ClaimId::Thm1Reachable, var);
     let mut l2 = Claim::new(
         "Risk(π)|_{s₀,a₀} = sup_T E[ζ_T/ζ₀] = sup_T E[(Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] + ζ₀)/(ζ₀γ^T)]",
         format!(
@@ -442,7 +452,7 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
         // Every term divides by ζ₀γ^T = 0 (or there is no pair): the lemma says nothing here.
         l2 = l2.status("not_applicable");
     }
-    claims.insert("lemma2.identity".into(), l2);
+    claims.insert(ClaimId::Lemma2Identity, l2);
     let p3_holds = prop3.hypothesis.implies(prop3.bound);
     let p3_cover = if let Some(f) = prop3.failures.first() {
         format!(
@@ -487,7 +497,7 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
     } else if p3c.status == "undecided" && only_budget {
         p3c = p3c.status("bounded");
     }
-    claims.insert("prop3.bound".into(), p3c);
+    claims.insert(ClaimId::Prop3Bound, p3c);
     let mut p1 = Claim::new(
         "If sup π*(a|s)/π_β(a|s) ≤ C* (coverage of the optimal policy) then a reliable policy exists",
         "coverage read on the dataset states; existence decided via the greatest invariant set W",
@@ -501,12 +511,12 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
         // reliable policy exists.
         p1 = p1.status("not_applicable");
     }
-    claims.insert("prop1.existence".into(), p1);
+    claims.insert(ClaimId::Prop1Existence, p1);
 
-    let counterexamples: Vec<String> = claims
+    let counterexamples: Vec<ClaimId> = claims
         .iter()
         .filter(|(_, c)| c.counterexample)
-        .map(|(k, _)| k.clone())
+        .map(|(&id, _)| id)
         .collect();
     // Nothing was certified when Def. 2's domain D ∩ G is empty.
     let vacuous = def2.starts.is_empty();
@@ -540,8 +550,8 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
             action_names: mdp.action_names.clone(),
         },
         summary: Summary {
-            reliable: claims["def2.reliable"].holds,
-            lyapunov: claims["def3.lyapunov"].holds,
+            reliable: claims[&ClaimId::Def2Reliable].holds,
+            lyapunov: claims[&ClaimId::Def3Lyapunov].holds,
             vacuous,
             counterexamples,
             exit_code,
