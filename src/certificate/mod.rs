@@ -37,6 +37,7 @@ use crate::theory::region::{Region, reliable_region};
 use crate::theory::reliable::{Def2Verdict, check_reliable};
 use crate::theory::thm1::{LiteralVerdict, ReachableVerdict, literal, reachable};
 use crate::theory::{Settings, Trajectory};
+use crate::timing::Phases;
 use evidence::{
     OverD, claim_def1_region, claim_def2_reliable, claim_def2_strong, claim_def3_cond1,
     claim_def3_cond2, claim_def3_empirical, claim_def3_exists, claim_def3_lyapunov,
@@ -198,6 +199,15 @@ pub fn replay_exit<S: Scalar>(
 /// Runs every checker on an instance and assembles the certificate: the claims in the
 /// certificate's order, one [`evidence`] function each.
 pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Report<S>> {
+    certify_phased(inst, settings, &mut Phases::new())
+}
+
+/// [`certify`], each checker a phase of `phases` (named by the claims it decides).
+pub fn certify_phased<S: Scalar>(
+    inst: &Instance<S>,
+    settings: &Settings,
+    phases: &mut Phases,
+) -> Result<Report<S>> {
     let Some(c) = inst.threshold.clone() else {
         return Err(Error::Usage(format!(
             "{}: no threshold: give `threshold` in the fixture or --threshold",
@@ -210,6 +220,7 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
     let d = dataset_states(mdp.n_states, &inst.dataset, inst.dataset_states);
     let zp = inst.zeta_pi();
     let g = reliable_region(zp.clone(), c.clone(), tol);
+    phases.mark("def1.region (D, ζ(s,π), G)");
     let def2 = check_reliable(mdp, pi, &g, &d, settings.per_start_limit);
     if let Some(t) = &def2.exit
         && !replay_exit(inst, &g, &d, t)
@@ -218,21 +229,29 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
             "internal: a Def. 2 counterexample failed its replay".into(),
         ));
     }
+    phases.mark("def2.reliable");
     let def3 = check_lyapunov(mdp, pi, &zp, &c, &d, tol);
+    phases.mark("def3.cond1, def3.cond2");
     let def3_exists = check_exists(mdp, &inst.zeta, &c, &d, tol);
     if S::EXACT && def3_exists.witness.is_some() && !def3_exists.witness_lyapunov.is_true() {
         return Err(Error::Unsupported(
             "internal: a def3.exists witness failed its replay".into(),
         ));
     }
+    phases.mark("def3.exists");
     let def3_emp = check_cond2_empirical(mdp.n_states, pi, &zp, &inst.dataset, &d, tol);
+    phases.mark("def3.empirical");
     let thm1 = literal(mdp, &def3, &def2, &d);
     let thm1_r = reachable(mdp, pi, &zp, &def2, &d, tol);
+    phases.mark("thm1.literal, thm1.reachable");
     let lemma2 = check_lemma2(mdp, pi, &inst.zeta, &d, horizon, settings.path_budget, tol);
+    phases.mark("lemma2.identity");
     let weights = start_weights(&inst.dataset);
     let (max_steps, work_budget) = (settings.max_steps, settings.work_budget);
     let prop3 = check_prop3(mdp, pi, &zp, &c, &d, &weights, max_steps, work_budget, tol);
+    phases.mark("prop3.bound");
     let prop1 = check_prop1(mdp, &inst.zeta, &c, &inst.dataset, &d, tol);
+    phases.mark("prop1.existence");
 
     let on = OverD::new(&d, inst.dataset_states);
     let claims = IndexMap::from([
@@ -270,6 +289,7 @@ pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Rep
         summary: summary(&claims, &def2, &def3),
         claims,
     };
+    phases.mark("evidence");
     Ok(Report {
         region: g,
         def2,

@@ -2,7 +2,7 @@
 //! Propositions 1 and 3).
 
 use super::{Format, Outcome, Reading, exit, load, write_atomic};
-use luc::certificate::{OutputFormat, Report, certify, render};
+use luc::certificate::{OutputFormat, Report, certify_phased, render};
 use luc::fixture::{self as fixture, AnyInstance, parse_cli_threshold};
 use luc::mdp::Instance;
 use luc::num::Scalar;
@@ -96,8 +96,7 @@ fn check<S: Scalar>(mut inst: Instance<S>, a: &Args, mut phases: Phases) -> Outc
         tolerance: a.tolerance,
         ..Settings::default()
     };
-    let report: Report<S> = certify(&inst, &settings)?;
-    phases.mark("certify");
+    let report: Report<S> = certify_phased(&inst, &settings, &mut phases)?;
     let text = render(
         &inst,
         &report,
