@@ -57,40 +57,71 @@ pub struct PairRisk<S: Scalar> {
 }
 
 /// The largest `ζ(s,a)`, `π(a|s) > 0`, over the pairs the chain started at `(s0, a0)` can occupy
-/// at any step after `h`; `None` when it can occupy none (no successor).
+/// at any step after `h`; `None` when it can occupy none (no successor). `reach_max[s]` is that
+/// maximum over everything reachable from `s` ([`pair_max_reachable`]), so only the support of
+/// `s_{h+1}` is propagated, sparsely.
 fn zeta_after<S: Scalar>(
     mdp: &TabularMdp<S>,
     policy: &Policy<S>,
-    zeta: &[S],
+    reach_max: &[Option<S>],
+    mark: &mut [bool],
     s0: usize,
     a0: usize,
     h: usize,
 ) -> Option<S> {
-    let n = mdp.n_states;
-    let mut cur = vec![false; n];
+    let mut cur: Vec<usize> = Vec::new();
+    let push = |u: usize, into: &mut Vec<usize>, mark: &mut [bool]| {
+        if !mark[u] {
+            mark[u] = true;
+            into.push(u);
+        }
+    };
     for &u in mdp.support(s0, a0) {
-        cur[u as usize] = true;
+        push(u as usize, &mut cur, mark);
     }
     // The support of s_{h+1}.
     for _ in 1..=h {
-        let mut next = vec![false; n];
-        for s in (0..n).filter(|&s| cur[s]) {
+        for &s in &cur {
+            mark[s] = false;
+        }
+        let mut next = Vec::new();
+        for &s in &cur {
             for a in policy.support(s) {
                 for &u in mdp.support(s, a) {
-                    next[u as usize] = true;
+                    push(u as usize, &mut next, mark);
                 }
             }
         }
         cur = next;
     }
-    let sources: Vec<usize> = (0..n).filter(|&s| cur[s]).collect();
-    let (order, _, _) = super::bfs(mdp, policy, &sources);
-    let m = mdp.n_actions;
-    order
-        .into_iter()
-        .flat_map(|s| policy.support(s).map(move |a| (s, a)))
-        .map(|(s, a)| zeta[s * m + a].clone())
+    for &s in &cur {
+        mark[s] = false;
+    }
+    cur.iter()
+        .filter_map(|&s| reach_max[s].clone())
         .reduce(S::max_of)
+}
+
+/// Per state `s`, the largest `ζ(s',a)` with `π(a|s') > 0` over every `s'` reachable from `s`
+/// (`s` included), for every state at once ([`super::reach::Condensation`]).
+fn pair_max_reachable<S: Scalar>(
+    mdp: &TabularMdp<S>,
+    policy: &Policy<S>,
+    zeta: &[S],
+) -> Vec<Option<S>> {
+    let m = mdp.n_actions;
+    let own = |s: usize| {
+        policy
+            .support(s)
+            .map(|a| zeta[s * m + a].clone())
+            .reduce(S::max_of)
+    };
+    let join = |a: Option<S>, b: Option<S>| match (a, b) {
+        (Some(x), Some(y)) => Some(S::max_of(x, y)),
+        (x, None) => x,
+        (None, y) => y,
+    };
+    super::reach::Condensation::new(mdp, policy).fold(own, join)
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -243,6 +274,9 @@ pub fn check_lemma2<S: Scalar>(
         failures: Vec::new(),
         risks: Vec::new(),
     };
+    // Lemma 2's upper bounds of the risk: computed once, when the first is needed.
+    let mut reach_max: Option<Vec<Option<S>>> = None;
+    let mut mark = vec![false; mdp.n_states];
     'outer: for &s0 in d_states {
         for a0 in 0..m {
             if out.prefixes_checked >= path_budget {
@@ -310,12 +344,14 @@ pub fn check_lemma2<S: Scalar>(
                 out.holds = out.holds.and(v);
             }
             if out.risks.len() < 1000 {
-                let upper =
-                    risk.as_ref()
-                        .map(|(lo, _)| match zeta_after(mdp, policy, zeta, s0, a0, h) {
-                            Some(z) => S::max_of(lo.clone(), z / zeta0.clone()),
-                            None => lo.clone(),
-                        });
+                let reach_max =
+                    reach_max.get_or_insert_with(|| pair_max_reachable(mdp, policy, zeta));
+                let upper = risk.as_ref().map(|(lo, _)| {
+                    match zeta_after(mdp, policy, reach_max, &mut mark, s0, a0, h) {
+                        Some(z) => S::max_of(lo.clone(), z / zeta0.clone()),
+                        None => lo.clone(),
+                    }
+                });
                 let exact = matches!((&risk, &upper), (Some((lo, _)), Some(up)) if lo == up);
                 out.risks.push(PairRisk {
                     s0,

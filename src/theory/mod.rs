@@ -34,6 +34,7 @@ pub mod lyapunov;
 pub mod lyapunov_exists;
 pub mod prop1;
 pub mod prop3;
+pub mod reach;
 pub mod recoverability;
 pub mod region;
 pub mod reliable;
