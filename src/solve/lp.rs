@@ -862,10 +862,40 @@ pub fn verify(cert: &LpCertificate, tol: f64) -> Result<VerifyReport> {
     })
 }
 
+/// One LP of a certificate re-checked exactly: the structure, then primal and dual feasibility,
+/// the duality gap and the proved interval `[lower, upper]` for the optimum.
 fn check_one(data: &LpData, cert: &LpCertificate, sol: &LpSolution, tol: f64) -> Result<LpCheck> {
-    let m = data.m();
-    let mut check = LpCheck {
-        kind: sol.kind,
+    let mut check = unchecked(sol.kind);
+    let shape = match rederived_shape(data, cert, sol) {
+        Ok(shape) => shape,
+        Err(why) => {
+            check.structure = false;
+            check.structure_error = Some(why);
+            return Ok(check);
+        }
+    };
+    let exact = ExactSolution::read(data, sol)?;
+    let c = data.threshold.clone().unwrap_or_else(Rational::zero);
+    let rho0 = shape.rho0();
+    let primal = primal_residuals(data, &shape, &exact.x, &rho0, &c);
+    let dual = dual_bound(data, &shape, &exact, &rho0, &c);
+    let lower = policy_lower_bound(data, sol, &shape, &exact.x, &rho0)?;
+    conclude(
+        &mut check,
+        &primal,
+        &dual,
+        &exact.dual_neg,
+        &lower,
+        sol.value,
+        tol,
+    );
+    Ok(check)
+}
+
+/// The check before anything is verified: every residual infinite, nothing accepted.
+fn unchecked(kind: LpKind) -> LpCheck {
+    LpCheck {
+        kind,
         structure: true,
         structure_error: None,
         primal_flow_residual: f64::INFINITY,
@@ -878,21 +908,22 @@ fn check_one(data: &LpData, cert: &LpCertificate, sol: &LpSolution, tol: f64) ->
         upper: f64::INFINITY,
         value_in_bounds: false,
         accepted: false,
-    };
-    // The structure, re-derived. The optimal LP of a certificate without a reliable part
-    // starts in S₀ itself (no W).
+    }
+}
+
+/// The LP's structure re-derived from the data (`W`, the pairs, the ζ rows, ρ₀'s support), or
+/// why the solution's does not match it. The optimal LP of a certificate without a reliable
+/// part starts in S₀ itself (no W).
+fn rederived_shape(
+    data: &LpData,
+    cert: &LpCertificate,
+    sol: &LpSolution,
+) -> std::result::Result<LpShape, String> {
     let mut d2 = data.clone();
     if sol.kind == LpKind::Optimal && cert.reliable.is_none() {
         d2.threshold = None;
     }
-    let shape = match LpShape::new(&d2, sol.kind, cert.starts) {
-        Ok(s) => s,
-        Err(e) => {
-            check.structure = false;
-            check.structure_error = Some(e.to_string());
-            return Ok(check);
-        }
-    };
+    let shape = LpShape::new(&d2, sol.kind, cert.starts).map_err(|e| e.to_string())?;
     let pairs: Vec<(usize, usize)> = sol.x.iter().map(|e| (e.0, e.1)).collect();
     let rows: Vec<usize> = sol.v.iter().map(|e| e.0).collect();
     let zrows: Vec<usize> = sol.mu.iter().map(|e| e.0).collect();
@@ -913,41 +944,85 @@ fn check_one(data: &LpData, cert: &LpCertificate, sol: &LpSolution, tol: f64) ->
     } else {
         None
     };
-    if let Some(msg) = mismatch {
-        check.structure = false;
-        check.structure_error = Some(format!("{:?} LP: {msg}", sol.kind));
-        return Ok(check);
+    match mismatch {
+        Some(msg) => Err(format!("{:?} LP: {msg}", sol.kind)),
+        None => Ok(shape),
     }
-    let exact_of = |x: f64, what: &str| {
-        Rational::from_float(x)
-            .ok_or_else(|| Error::invalid("certificate", what.to_string(), "not a finite number"))
-    };
-    let n = data.n();
-    let gamma = data.gamma.clone();
-    let rho0 = shape.rho0();
-    let mut x_at = vec![None; n * m];
-    for (j, &(s, a, x)) in sol.x.iter().enumerate() {
-        x_at[s * m + a] = Some(exact_of(x, &format!("{:?}.x[{j}]", sol.kind))?);
-    }
-    let mut v_at = vec![Rational::zero(); n];
-    for (i, &(s, v)) in sol.v.iter().enumerate() {
-        v_at[s] = exact_of(v, &format!("{:?}.v[{i}]", sol.kind))?;
-    }
-    let mut mu_at = vec![Rational::zero(); n];
-    let mut dual_neg = Rational::zero();
-    for (i, &(s, mu)) in sol.mu.iter().enumerate() {
-        let mu = exact_of(mu, &format!("{:?}.mu[{i}]", sol.kind))?;
-        if mu.is_negative() && -mu.clone() > dual_neg {
-            dual_neg = -mu.clone();
-        }
-        mu_at[s] = if mu.is_negative() {
-            Rational::zero()
-        } else {
-            mu
+}
+
+/// A solution's doubles as the exact rationals they are, indexed by pair and by state.
+struct ExactSolution {
+    /// `x(s,a)` at `s·m + a`, `None` off the LP's pairs.
+    x: Vec<Option<Rational>>,
+    /// `v(s)`, 0 off the flow rows.
+    v: Vec<Rational>,
+    /// `μ⁺(s)`, 0 off the ζ rows.
+    mu_plus: Vec<Rational>,
+    /// `max(0, −min μ)`.
+    dual_neg: Rational,
+}
+
+impl ExactSolution {
+    /// Reads `x`, `v` and `μ`; a number that is not finite is an error naming its entry.
+    fn read(data: &LpData, sol: &LpSolution) -> Result<ExactSolution> {
+        let exact_of = |x: f64, what: &str| {
+            Rational::from_float(x).ok_or_else(|| {
+                Error::invalid("certificate", what.to_string(), "not a finite number")
+            })
         };
+        let (n, m) = (data.n(), data.m());
+        let mut x_at = vec![None; n * m];
+        for (j, &(s, a, x)) in sol.x.iter().enumerate() {
+            x_at[s * m + a] = Some(exact_of(x, &format!("{:?}.x[{j}]", sol.kind))?);
+        }
+        let mut v_at = vec![Rational::zero(); n];
+        for (i, &(s, v)) in sol.v.iter().enumerate() {
+            v_at[s] = exact_of(v, &format!("{:?}.v[{i}]", sol.kind))?;
+        }
+        let mut mu_at = vec![Rational::zero(); n];
+        let mut dual_neg = Rational::zero();
+        for (i, &(s, mu)) in sol.mu.iter().enumerate() {
+            let mu = exact_of(mu, &format!("{:?}.mu[{i}]", sol.kind))?;
+            if mu.is_negative() && -mu.clone() > dual_neg {
+                dual_neg = -mu.clone();
+            }
+            mu_at[s] = if mu.is_negative() {
+                Rational::zero()
+            } else {
+                mu
+            };
+        }
+        Ok(ExactSolution {
+            x: x_at,
+            v: v_at,
+            mu_plus: mu_at,
+            dual_neg,
+        })
     }
-    let c = data.threshold.clone().unwrap_or_else(Rational::zero);
-    // Primal feasibility.
+}
+
+/// Primal feasibility of `x`, exactly, and its objective.
+struct PrimalResiduals {
+    /// `max_{s'} |Σ_a x(s',a) − γ Σ P(s'|s,a) x(s,a) − ρ₀(s')|` over the flow rows.
+    flow: Rational,
+    /// `max(0, −min x)`.
+    negativity: Rational,
+    /// `max(0, max_s Σ_a (ζ(s,a) − c) x(s,a))` over the ζ rows.
+    zeta: Rational,
+    /// `rᵀx`.
+    objective: Rational,
+}
+
+/// The flow rows, `x ≥ 0` and the ζ rows of the primal LP at `x`, and `rᵀx`.
+fn primal_residuals(
+    data: &LpData,
+    shape: &LpShape,
+    x_at: &[Option<Rational>],
+    rho0: &[Rational],
+    c: &Rational,
+) -> PrimalResiduals {
+    let (n, m) = (data.n(), data.m());
+    let gamma = data.gamma.clone();
     let mut flow = vec![Rational::zero(); n];
     let mut neg = Rational::zero();
     let mut zres = vec![Rational::zero(); n];
@@ -978,7 +1053,36 @@ fn check_one(data: &LpData, cert: &LpCertificate, sol: &LpSolution, tol: f64) ->
             zeta_res = zres[s].clone();
         }
     }
-    // Dual feasibility and the exact shift.
+    PrimalResiduals {
+        flow: flow_res,
+        negativity: neg,
+        zeta: zeta_res,
+        objective: obj,
+    }
+}
+
+/// Dual feasibility of `(v, μ⁺)`, exactly, and the proved upper bound.
+struct DualBound {
+    /// `δ = max(0, max_{(s,a)} r(s,a) − [v(s) − γ Σ P v + μ(s)(ζ(s,a) − c)])`.
+    residual: Rational,
+    /// `ρ₀ᵀv`.
+    objective: Rational,
+    /// `ρ₀ᵀ(v + δ/(1−γ))`: the shifted `v` is dual feasible, so this bounds the optimum.
+    upper: Rational,
+}
+
+/// The dual constraints at every pair, their largest violation δ, and the dual objective after
+/// the exact shift `v + δ/(1−γ)`.
+fn dual_bound(
+    data: &LpData,
+    shape: &LpShape,
+    exact: &ExactSolution,
+    rho0: &[Rational],
+    c: &Rational,
+) -> DualBound {
+    let m = data.m();
+    let gamma = data.gamma.clone();
+    let (v_at, mu_at) = (&exact.v, &exact.mu_plus);
     let mut delta = Rational::zero();
     for &(s, a) in &shape.pairs {
         let k = s * m + a;
@@ -1001,28 +1105,31 @@ fn check_one(data: &LpData, cert: &LpCertificate, sol: &LpSolution, tol: f64) ->
         mass += &rho0[i];
     }
     let upper = dual_obj.clone() + delta.clone() / (Rational::one() - gamma.clone()) * mass;
-    // The lower bound on the value of the policy π read off x (exactly feasible by
-    // construction): with x̃(s,a) = π(a|s)·Σ_b x⁺(s,b) and e its exact flow residual,
-    // ρ₀ᵀV^π = rᵀx̃ − r_πᵀ(I − γP_πᵀ)⁻¹e ≥ rᵀx̃ − max|r|·‖e‖₁/(1−γ), since P_πᵀ is
-    // column-stochastic. Only sums and products: linear in the size of the LP.
-    let policy = read_policy(data, sol)?;
-    let mut occ = vec![Rational::zero(); n];
-    for &(s, a) in &shape.pairs {
-        if let Some(x) = &x_at[s * m + a]
-            && x.is_positive()
-        {
-            occ[s] += x;
-        }
+    DualBound {
+        residual: delta,
+        objective: dual_obj,
+        upper,
     }
+}
+
+/// The lower bound on the value of the policy π read off x (exactly feasible by construction):
+/// with x̃(s,a) = π(a|s)·Σ_b x⁺(s,b) and e its exact flow residual,
+/// ρ₀ᵀV^π = rᵀx̃ − r_πᵀ(I − γP_πᵀ)⁻¹e ≥ rᵀx̃ − max|r|·‖e‖₁/(1−γ), since P_πᵀ is
+/// column-stochastic. Only sums and products: linear in the size of the LP.
+fn policy_lower_bound(
+    data: &LpData,
+    sol: &LpSolution,
+    shape: &LpShape,
+    x_at: &[Option<Rational>],
+    rho0: &[Rational],
+) -> Result<Rational> {
+    let (n, m) = (data.n(), data.m());
+    let gamma = data.gamma.clone();
+    let policy = read_policy(data, sol)?;
+    let occ = state_occupancy(data, shape, x_at);
     let mut flow2 = vec![Rational::zero(); n];
     let mut obj2 = Rational::zero();
-    let mut r_max = Rational::zero();
-    for &(s, a) in &shape.pairs {
-        let r = data.reward[s * m + a].abs();
-        if r > r_max {
-            r_max = r;
-        }
-    }
+    let r_max = max_abs_reward(data, shape);
     for (s, row) in &policy {
         for (a, p) in row {
             let k = s * m + a;
@@ -1041,28 +1148,70 @@ fn check_one(data: &LpData, cert: &LpCertificate, sol: &LpSolution, tol: f64) ->
     for (i, &s) in shape.rows.iter().enumerate() {
         e1 += (flow2[s].clone() - rho0[i].clone()).abs();
     }
-    let lower = obj2 - r_max * e1 / (Rational::one() - gamma.clone());
+    Ok(obj2 - r_max * e1 / (Rational::one() - gamma.clone()))
+}
+
+/// `Σ_b x⁺(s,b)` per state: the occupancy of each state that the policy read off `x` spreads
+/// over its actions.
+fn state_occupancy(data: &LpData, shape: &LpShape, x_at: &[Option<Rational>]) -> Vec<Rational> {
+    let m = data.m();
+    let mut occ = vec![Rational::zero(); data.n()];
+    for &(s, a) in &shape.pairs {
+        if let Some(x) = &x_at[s * m + a]
+            && x.is_positive()
+        {
+            occ[s] += x;
+        }
+    }
+    occ
+}
+
+/// `max |r(s,a)|` over the LP's pairs.
+fn max_abs_reward(data: &LpData, shape: &LpShape) -> Rational {
+    let m = data.m();
+    let mut r_max = Rational::zero();
+    for &(s, a) in &shape.pairs {
+        let r = data.reward[s * m + a].abs();
+        if r > r_max {
+            r_max = r;
+        }
+    }
+    r_max
+}
+
+/// Writes the exact findings into `check` (as f64) and decides it: every residual, the
+/// negativities, the width `upper − lower` and the duality gap within `tol`, and the
+/// certificate's `value` in `[lower − tol, upper + tol]`.
+fn conclude(
+    check: &mut LpCheck,
+    primal: &PrimalResiduals,
+    dual: &DualBound,
+    dual_neg: &Rational,
+    lower: &Rational,
+    value: f64,
+    tol: f64,
+) {
     let t = Rational::from_float(tol).unwrap_or_else(Rational::zero);
-    let value = Rational::from_float(sol.value).unwrap_or_else(Rational::zero);
-    check.primal_flow_residual = rational_to_f64(&flow_res);
-    check.primal_negativity = rational_to_f64(&neg);
-    check.primal_zeta_residual = rational_to_f64(&zeta_res);
-    check.dual_negativity = rational_to_f64(&dual_neg);
-    check.dual_residual = rational_to_f64(&delta);
-    check.duality_gap = fabs(&(dual_obj - obj));
-    check.lower = rational_to_f64(&lower);
-    check.upper = rational_to_f64(&upper);
+    let value = Rational::from_float(value).unwrap_or_else(Rational::zero);
+    let upper = &dual.upper;
+    check.primal_flow_residual = rational_to_f64(&primal.flow);
+    check.primal_negativity = rational_to_f64(&primal.negativity);
+    check.primal_zeta_residual = rational_to_f64(&primal.zeta);
+    check.dual_negativity = rational_to_f64(dual_neg);
+    check.dual_residual = rational_to_f64(&dual.residual);
+    check.duality_gap = fabs(&(dual.objective.clone() - primal.objective.clone()));
+    check.lower = rational_to_f64(lower);
+    check.upper = rational_to_f64(upper);
     check.value_in_bounds =
         lower.clone() - t.clone() <= value && value <= upper.clone() + t.clone();
-    check.accepted = flow_res <= t
-        && neg <= t
-        && zeta_res <= t
-        && dual_neg <= t
-        && delta <= t
+    check.accepted = primal.flow <= t
+        && primal.negativity <= t
+        && primal.zeta <= t
+        && *dual_neg <= t
+        && dual.residual <= t
         && (upper.clone() - lower.clone()).abs() <= t
         && check.duality_gap <= tol
         && check.value_in_bounds;
-    Ok(check)
 }
 
 impl LpCertificate {
