@@ -47,6 +47,8 @@ pub mod num;
 pub mod sim;
 pub mod solve;
 pub mod stats;
+#[cfg(test)]
+pub(crate) mod test_util;
 pub mod theory;
 pub mod uncertainty;
 

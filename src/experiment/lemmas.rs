@@ -997,16 +997,8 @@ pub fn markdown(report: &LemmasReport) -> String {
 mod tests {
     use super::*;
     use crate::experiment::thm2;
-    use crate::num::Rational;
+    use crate::test_util::{q, sample};
     use crate::theory::lemma1::lemma1_probability;
-
-    fn q(p: i64, d: i64) -> Rational {
-        Rational::new(p.into(), d.into())
-    }
-
-    fn sample(s: usize, a: usize, r: Rational, next: usize) -> Sample<Rational> {
-        Sample { s, a, r, next }
-    }
 
     #[test]
     fn lemma1_fails_for_unnormalised_q_star_and_holds_normalised() {

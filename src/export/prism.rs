@@ -624,11 +624,7 @@ mod tests {
     use super::*;
     use crate::fixture;
     use crate::mdp::{Policy, Sample, TabularMdp, ZetaSource};
-    use crate::num::parse_rational;
-
-    fn q(s: &str) -> Rational {
-        parse_rational(s).unwrap()
-    }
+    use crate::test_util::q_str as q;
 
     fn exact(name: &str) -> Instance<Rational> {
         match fixture::parse(crate::examples::get(name).unwrap(), name, name).unwrap() {

@@ -175,10 +175,7 @@ impl<S: Scalar> LinearMdp<S> {
 mod tests {
     use super::*;
     use crate::num::Rational;
-
-    fn r(p: i64, q: i64) -> Rational {
-        Rational::new(p.into(), q.into())
-    }
+    use crate::test_util::q as r;
 
     /// Two states, one action, d = 2: φ(s) = e_s, μ(0) = (1/2, 1/4), μ(1) = (1/2, 3/4).
     fn small() -> LinearMdp<Rational> {

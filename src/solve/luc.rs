@@ -887,10 +887,7 @@ pub fn greedy_fixed_point_intervals<S: Scalar>(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn sample(s: usize, a: usize, r: f64, next: usize) -> Sample<f64> {
-        Sample { s, a, r, next }
-    }
+    use crate::test_util::sample;
 
     /// One state, one action, reward 1, ζ = z: the fixed points are closed forms.
     #[test]

@@ -212,11 +212,7 @@ pub fn policy_from(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::num::{Rational, parse_rational};
-
-    fn q(s: &str) -> Rational {
-        parse_rational(s).unwrap()
-    }
+    use crate::test_util::q_str as q;
 
     #[test]
     fn exact_policy_evaluation_of_a_two_state_chain() {

@@ -170,16 +170,8 @@ pub fn lemma3<S: Scalar>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mdp::{EmpiricalModel, Sample, TabularMdp};
-    use crate::num::Rational;
-
-    fn q(p: i64, d: i64) -> Rational {
-        Rational::new(p.into(), d.into())
-    }
-
-    fn sample(s: usize, a: usize, r: Rational, next: usize) -> Sample<Rational> {
-        Sample { s, a, r, next }
-    }
+    use crate::mdp::{EmpiricalModel, TabularMdp};
+    use crate::test_util::{q, sample};
 
     #[test]
     fn the_pessimistic_policy_fails_even_with_every_pair_in_the_data() {

@@ -167,17 +167,10 @@ mod tests {
     use super::*;
     use crate::mdp::{EmpiricalModel, Sample, TabularMdp};
     use crate::num::Rational;
+    use crate::test_util::{q, sample};
     use crate::theory::bellman::optimal_q;
     use crate::theory::cor1::corollary1;
     use crate::theory::lemma3::lemma3;
-
-    fn q(p: i64, d: i64) -> Rational {
-        Rational::new(p.into(), d.into())
-    }
-
-    fn sample(s: usize, a: usize, r: Rational, next: usize) -> Sample<Rational> {
-        Sample { s, a, r, next }
-    }
 
     /// One state, actions a0 (reward 0) and a1 (reward 1), both self-loops, γ = 1/2, data only at
     /// a0: `Q* = (1, 2)`.

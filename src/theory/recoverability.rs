@@ -244,16 +244,8 @@ pub fn inverse_recoverability<S: Scalar>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mdp::{EmpiricalModel, Sample, TabularMdp};
-    use crate::num::Rational;
-
-    fn q(p: i64, d: i64) -> Rational {
-        Rational::new(p.into(), d.into())
-    }
-
-    fn sample(s: usize, a: usize, r: Rational, next: usize) -> Sample<Rational> {
-        Sample { s, a, r, next }
-    }
+    use crate::mdp::{EmpiricalModel, TabularMdp};
+    use crate::test_util::{q, sample};
 
     #[test]
     fn recoverability_is_exact_on_a_deterministic_path_and_bracketed_otherwise() {

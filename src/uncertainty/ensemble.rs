@@ -238,10 +238,7 @@ pub fn fit(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn sample(s: usize, a: usize, r: f64, next: usize) -> Sample<f64> {
-        Sample { s, a, r, next }
-    }
+    use crate::test_util::sample;
 
     #[test]
     fn normalisations_against_a_hand_computation() {

@@ -139,11 +139,7 @@ pub fn bellman_gap<S: Scalar>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::num::{Rational, parse_rational};
-
-    fn q(s: &str) -> Rational {
-        parse_rational(s).unwrap()
-    }
+    use crate::test_util::q_str as q;
 
     #[test]
     fn gap_is_zero_on_exactly_observed_deterministic_pairs() {
