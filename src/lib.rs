@@ -48,6 +48,8 @@ pub mod num;
 pub mod sim;
 pub mod solve;
 pub mod stats;
+#[cfg(test)]
+pub(crate) mod test_util;
 pub mod theory;
 pub mod timing;
 pub mod uncertainty;
