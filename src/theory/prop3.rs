@@ -35,9 +35,11 @@
 //! (`closed` below): if every state reached within `T−1` steps lies in D, the bound holds for `T`.
 //! With the policy class Π = {π}, the `min_π` of the printed statement is this per-policy form.
 
+use super::reach::Condensation;
 use crate::mdp::{Policy, TabularMdp};
 use crate::num::{Scalar, Tri};
 use serde::Serialize;
+use std::cell::{OnceCell, RefCell};
 use std::collections::HashMap;
 use std::hash::{Hash, Hasher};
 
@@ -172,16 +174,6 @@ pub fn one_step_growth<S: Scalar>(
         .collect()
 }
 
-/// The least and the largest `ζ(·,π)` over `reach`, the states reachable from a start (itself
-/// first, as the search lists them).
-fn reachable_range<S: Scalar>(zeta_pi: &[S], reach: &[usize]) -> (S, S) {
-    let z0 = zeta_pi[reach[0]].clone();
-    reach.iter().fold((z0.clone(), z0), |(lo, hi), &s| {
-        let z = zeta_pi[s].clone();
-        (if z < lo { z.clone() } else { lo }, S::max_of(hi, z))
-    })
-}
-
 /// A hash of a sparse distribution (exact values hash through their nearest `f64`: equal
 /// distributions hash alike; a collision is resolved by comparing the values).
 fn dist_hash<S: Scalar>(mu: &[(usize, S)]) -> u64 {
@@ -203,23 +195,21 @@ const PERIOD_MEMORY: usize = 4_000_000;
 /// distributions' numbers grow with every step, and no number of steps can decide it).
 pub const TIGHT_STEPS: usize = 512;
 
-/// `E[ζ(s',π) | s] ≤ ζ(s,π)` at every state of `reach`, the states reachable from a start.
-fn supermartingale<S: Scalar>(
+/// `E[ζ(s',π) | s] ≤ ζ(s,π)` at `s`.
+fn local_supermartingale<S: Scalar>(
     mdp: &TabularMdp<S>,
     policy: &Policy<S>,
     zeta_pi: &[S],
-    reach: &[usize],
+    s: usize,
     tol: f64,
 ) -> bool {
-    reach.iter().all(|&s| {
-        let mut e = S::zero();
-        for a in policy.support(s) {
-            for (t, p) in mdp.transitions(s, a) {
-                e += &(policy.prob(s, a).clone() * p * zeta_pi[t].clone());
-            }
+    let mut e = S::zero();
+    for a in policy.support(s) {
+        for (t, p) in mdp.transitions(s, a) {
+            e += &(policy.prob(s, a).clone() * p * zeta_pi[t].clone());
         }
-        e.leq(&zeta_pi[s], tol).is_true()
-    })
+    }
+    e.leq(&zeta_pi[s], tol).is_true()
 }
 
 /// Proposition 3 on every `s ∈ D` and every `T ≥ 1`, decided as the module documentation says;
@@ -351,6 +341,15 @@ struct Chain<'a, S: Scalar> {
     gamma_zero: bool,
     step_cap: usize,
     tol: f64,
+    /// Per state, the least and largest `ζ(·,π)` over the states it reaches (itself included).
+    reach_range: Vec<(S, S)>,
+    /// The condensed support graph, for [`Chain::supermartingale_from`].
+    condensation: Condensation,
+    /// Per state: `E[ζ(s',π) | s] ≤ ζ(s,π)` at every state it reaches; computed when first asked.
+    supermartingale: OnceCell<Vec<bool>>,
+    /// The dense scratch vector of [`Walk::push_forward`], zero between uses, shared by the
+    /// starts so that a start costs what its distributions touch, not `|S|`.
+    scratch: RefCell<Vec<S>>,
 }
 
 impl<'a, S: Scalar> Chain<'a, S> {
@@ -364,6 +363,7 @@ impl<'a, S: Scalar> Chain<'a, S> {
     ) -> Self {
         let delta = one_step_growth(mdp, policy, zeta_pi);
         let (max_delta, argmax_delta) = max_on_d(&delta, d_states);
+        let condensation = Condensation::new(mdp, policy);
         let one_minus_g = S::one() - mdp.gamma.clone();
         let m_over = max_delta.clone() / one_minus_g.clone();
         Chain {
@@ -379,7 +379,34 @@ impl<'a, S: Scalar> Chain<'a, S> {
             gamma_zero: mdp.gamma == S::zero(),
             step_cap,
             tol,
+            reach_range: condensation.fold(
+                |s| (zeta_pi[s].clone(), zeta_pi[s].clone()),
+                |(lo, hi), (lo2, hi2)| (if lo2 < lo { lo2 } else { lo }, S::max_of(hi, hi2)),
+            ),
+            condensation,
+            supermartingale: OnceCell::new(),
+            scratch: RefCell::new(Vec::new()),
         }
+    }
+
+    /// `ζ(·,π)` is a supermartingale (`E[ζ(s',π) | s] ≤ ζ(s,π)`) at every state reachable from
+    /// `s0`, itself included.
+    fn supermartingale_from(&self, s0: usize) -> bool {
+        self.supermartingale.get_or_init(|| {
+            self.condensation.fold(
+                |s| local_supermartingale(self.mdp, self.policy, self.zeta_pi, s, self.tol),
+                |a, b| a && b,
+            )
+        })[s0]
+    }
+
+    /// The zeroed scratch vector of `|S|` entries.
+    fn take_scratch(&self) -> Vec<S> {
+        let mut v = std::mem::take(&mut *self.scratch.borrow_mut());
+        if v.len() != self.mdp.n_states {
+            v = vec![S::zero(); self.mdp.n_states];
+        }
+        v
     }
 
     /// `s ∈ D`: the membership step (c) of the proof assumes for every reached state.
@@ -409,8 +436,6 @@ struct Limit<S: Scalar> {
     /// A tight limit (`L = 0`, or within the tolerance) that neither the sign test nor `γ = 0`
     /// settles.
     tight: bool,
-    /// The states reachable from the start (itself first).
-    reach: Vec<usize>,
 }
 
 impl<S: Scalar> Limit<S> {
@@ -418,10 +443,9 @@ impl<S: Scalar> Limit<S> {
         let limit = c.zeta_pi[s0].clone() + c.m_over.clone();
         let strict = limit.leq(&S::zero(), c.tol).is_false();
         let violated = S::zero().leq(&limit, c.tol).is_false();
-        let (reach, _, _) = super::bfs(c.mdp, c.policy, &[s0]);
-        let (zlo, zhi) = reachable_range(c.zeta_pi, &reach);
-        let upper = zhi + c.m_over.clone();
-        let lower = zlo + c.m_over.clone();
+        let (zlo, zhi) = &c.reach_range[s0];
+        let upper = zhi.clone() + c.m_over.clone();
+        let lower = zlo.clone() + c.m_over.clone();
         let l_nonneg = limit >= S::zero();
         let non_positive = upper.leq(&S::zero(), c.tol).is_true() && l_nonneg;
         let tight = !strict && !violated && !non_positive && !c.gamma_zero;
@@ -434,7 +458,6 @@ impl<S: Scalar> Limit<S> {
             l_nonneg,
             non_positive,
             tight,
-            reach,
         }
     }
 }
@@ -449,7 +472,7 @@ fn check_start<S: Scalar>(
     out: &mut Prop3Verdict<S>,
 ) -> (Prop3Start<S>, Tri) {
     let lim = Limit::of(c, s0);
-    if lim.tight && lim.l_nonneg && supermartingale(c.mdp, c.policy, c.zeta_pi, &lim.reach, c.tol) {
+    if lim.tight && lim.l_nonneg && c.supermartingale_from(s0) {
         // E ζ_T ≤ ζ₀ for every T, so b_T ≤ γ^T L ≤ L (L ≥ 0): nothing to propagate.
         let start = Prop3Start {
             state: s0,
@@ -519,6 +542,8 @@ fn check_lengths<S: Scalar>(
             break;
         }
     }
+    // Zero again: `push_forward` clears every entry it touches.
+    *c.scratch.borrow_mut() = walk.dense;
     (settled, steps, start_ok)
 }
 
@@ -554,7 +579,7 @@ impl<S: Scalar> Walk<S> {
             gt: S::one(),
             closed: c.in_d(s0),
             escape: None,
-            dense: vec![S::zero(); c.mdp.n_states],
+            dense: c.take_scratch(),
             touched: Vec::new(),
         }
     }
