@@ -1236,3 +1236,93 @@ fn experiment_lemmas() {
     let o = luc(&["experiment", "lemmas", "--instances", "0"]);
     expect_code(&o, 2, "lemmas --instances 0");
 }
+
+/// A chain `s0 → s1 → … → s{n−1}` (action `go`; `stay` loops), ζ(s,·) = s/n, c just below the
+/// last state's ζ, D = {s0}: Def. 2 fails along one path through all n states, and the region's
+/// lists have about n members.
+fn long_chain(n: usize) -> String {
+    let name = |s: usize| format!("s{s}");
+    let states: Vec<String> = (0..n).map(name).collect();
+    let next: Vec<[String; 2]> = (0..n)
+        .map(|s| [name(s), name((s + 1).min(n - 1))])
+        .collect();
+    let zeta: Vec<[String; 2]> = (0..n)
+        .map(|s| [format!("{s}/{n}"), format!("{s}/{n}")])
+        .collect();
+    let policy: Vec<[&str; 2]> = (0..n).map(|_| ["0", "1"]).collect();
+    let dataset = [[name(0), "go".into(), "0".into(), name(1)]];
+    serde_json::json!({
+        "format": "luc-mdp/1", "name": "long-chain", "gamma": "9/10",
+        "states": states, "actions": ["stay", "go"], "next": next,
+        "dataset": dataset, "zeta": zeta, "policy": policy,
+        "threshold": format!("{}/{n}", n - 2),
+    })
+    .to_string()
+}
+
+#[test]
+fn json_evidence_is_bounded_by_default_and_full_on_request() {
+    let dir = tempfile::tempdir().unwrap();
+    let n = 60;
+    let path = dir.path().join("long-chain.json");
+    std::fs::write(&path, long_chain(n)).unwrap();
+    let p = path.to_str().unwrap();
+
+    let bounded = luc(&["check", p, "--format", "json"]);
+    expect_code(&bounded, 1, "bounded");
+    let v = json_of(&bounded);
+    let def1 = &v["claims"]["def1.region"]["evidence"];
+    assert_eq!(def1["inside"].as_array().unwrap().len(), 20);
+    assert_eq!(def1["truncated"]["inside"]["total"], n - 1);
+    assert_eq!(
+        v["claims"]["def2.reliable"]["evidence"]["truncated"]["reachable"]["total"],
+        n
+    );
+    assert_eq!(def1["truncated"]["inside"]["shown"], 20);
+    assert_eq!(def1["truncated"]["zeta_pi"]["total"], n);
+    assert_eq!(v["model"]["truncated"]["state_names"]["total"], n);
+    assert_eq!(v["model"]["state_names"].as_array().unwrap().len(), 20);
+    // The counterexample is whole: from the first start, n − 1 steps out of G.
+    let def2 = &v["claims"]["def2.reliable"]["evidence"];
+    assert_eq!(v["claims"]["def2.reliable"]["status"], "falsified");
+    let exit = def2["exit"]["states"].as_array().unwrap();
+    assert_eq!(exit.len(), n);
+    assert_eq!(exit.last().unwrap(), n - 1);
+    assert!(def2["truncated"].get("exit.states").is_none());
+
+    let five = json_of(&luc(&[
+        "check",
+        p,
+        "--format",
+        "json",
+        "--evidence-limit",
+        "5",
+    ]));
+    assert_eq!(
+        five["claims"]["def1.region"]["evidence"]["truncated"]["inside"]["shown"],
+        5
+    );
+
+    let full = luc(&["check", p, "--format", "json", "--evidence", "full"]);
+    expect_code(&full, 1, "full");
+    let f = json_of(&full);
+    assert_eq!(
+        f["claims"]["def1.region"]["evidence"]["inside"]
+            .as_array()
+            .unwrap()
+            .len(),
+        n - 1
+    );
+    assert!(f["model"].get("truncated").is_none());
+    for (id, claim) in f["claims"].as_object().unwrap() {
+        assert!(
+            claim["evidence"].get("truncated").is_none(),
+            "{id} cut in full mode"
+        );
+    }
+    // The verdicts do not depend on the evidence's extent.
+    for (id, claim) in f["claims"].as_object().unwrap() {
+        assert_eq!(claim["status"], v["claims"][id]["status"], "{id}");
+    }
+    assert_eq!(f["summary"], v["summary"]);
+}

@@ -46,7 +46,7 @@ use evidence::{
 };
 use indexmap::IndexMap;
 use serde::Serialize;
-use serde_json::Value;
+use serde_json::{Value, json};
 
 pub const FORMAT: &str = "luc-certificate/1";
 
@@ -116,6 +116,10 @@ pub struct ModelInfo {
     pub zeta_source: crate::mdp::ZetaSource,
     pub state_names: Vec<String>,
     pub action_names: Vec<String>,
+    /// The lists above that were cut to the evidence limit: `{"d_states": {"shown": k,
+    /// "total": n}}`; absent when nothing was.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub truncated: Option<Value>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -172,6 +176,70 @@ pub struct Report<S: Scalar> {
     pub certificate: Certificate,
 }
 
+/// How much of each list the JSON evidence carries. The typed [`Report`] always holds everything.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Evidence {
+    /// The first `k` items of every list (in its own order: state index, or the order the checker
+    /// found them), with counts for every cut list under the evidence's `truncated` key.
+    /// Counterexample trajectories are never cut.
+    Bounded(usize),
+    /// Every list in full.
+    Full,
+}
+
+/// Items per list in the default certificate.
+pub const EVIDENCE_LIMIT: usize = 20;
+
+impl Default for Evidence {
+    fn default() -> Self {
+        Evidence::Bounded(EVIDENCE_LIMIT)
+    }
+}
+
+/// Cuts every list of a claim's evidence to its first `k` items and records each cut, by its
+/// path in the evidence (`reachable`, `blocking[0].reasons`), as `truncated: {path: {"shown": k,
+/// "total": n}}`. Trajectories (objects with `states`, `actions` and `zeta_pi`) are kept whole:
+/// a counterexample is shown in full.
+fn bound_evidence(evidence: &mut Value, k: usize) {
+    fn walk(v: &mut Value, k: usize, path: &str, cut: &mut serde_json::Map<String, Value>) {
+        match v {
+            Value::Array(items) => {
+                if items.len() > k {
+                    cut.insert(path.into(), json!({ "shown": k, "total": items.len() }));
+                    items.truncate(k);
+                }
+                for (i, x) in items.iter_mut().enumerate() {
+                    walk(x, k, &format!("{path}[{i}]"), cut);
+                }
+            }
+            Value::Object(map) => {
+                let trajectory = ["states", "actions", "zeta_pi"]
+                    .iter()
+                    .all(|f| map.contains_key(*f));
+                if trajectory {
+                    return;
+                }
+                for (key, x) in map.iter_mut() {
+                    let p = if path.is_empty() {
+                        key.clone()
+                    } else {
+                        format!("{path}.{key}")
+                    };
+                    walk(x, k, &p, cut);
+                }
+            }
+            _ => {}
+        }
+    }
+    let mut cut = serde_json::Map::new();
+    walk(evidence, k, "", &mut cut);
+    if !cut.is_empty()
+        && let Value::Object(map) = evidence
+    {
+        map.insert("truncated".into(), Value::Object(cut));
+    }
+}
+
 fn to_value<T: Serialize>(v: &T) -> Value {
     serde_json::to_value(v).unwrap_or(Value::Null)
 }
@@ -199,13 +267,15 @@ pub fn replay_exit<S: Scalar>(
 /// Runs every checker on an instance and assembles the certificate: the claims in the
 /// certificate's order, one [`evidence`] function each.
 pub fn certify<S: Scalar>(inst: &Instance<S>, settings: &Settings) -> Result<Report<S>> {
-    certify_phased(inst, settings, &mut Phases::new())
+    certify_with(inst, settings, Evidence::default(), &mut Phases::new())
 }
 
-/// [`certify`], each checker a phase of `phases` (named by the claims it decides).
-pub fn certify_phased<S: Scalar>(
+/// [`certify`] with the evidence's extent chosen, each checker a phase of `phases` (named by the
+/// claims it decides).
+pub fn certify_with<S: Scalar>(
     inst: &Instance<S>,
     settings: &Settings,
+    evidence: Evidence,
     phases: &mut Phases,
 ) -> Result<Report<S>> {
     let Some(c) = inst.threshold.clone() else {
@@ -254,7 +324,7 @@ pub fn certify_phased<S: Scalar>(
     phases.mark("prop1.existence");
 
     let on = OverD::new(&d, inst.dataset_states);
-    let claims = IndexMap::from([
+    let mut claims = IndexMap::from([
         (ClaimId::Def1Region, claim_def1_region(&g)),
         (ClaimId::Def2Reliable, claim_def2_reliable(&def2, &on)),
         (ClaimId::Def2Strong, claim_def2_strong(inst, &g, &on)),
@@ -275,6 +345,11 @@ pub fn certify_phased<S: Scalar>(
         (ClaimId::Prop3Bound, claim_prop3_bound(&prop3, &on)),
         (ClaimId::Prop1Existence, claim_prop1_existence(&prop1)),
     ]);
+    if let Evidence::Bounded(k) = evidence {
+        for claim in claims.values_mut() {
+            bound_evidence(&mut claim.evidence, k);
+        }
+    }
     let certificate = Certificate {
         format: FORMAT,
         fixture: inst.name.clone(),
@@ -285,7 +360,7 @@ pub fn certify_phased<S: Scalar>(
             horizon,
             ..settings.clone()
         },
-        model: model_info(inst, &c, &d),
+        model: model_info(inst, &c, &d, evidence),
         summary: summary(&claims, &def2, &def3),
         claims,
     };
@@ -316,8 +391,18 @@ fn start_weights<S: Scalar>(dataset: &[crate::mdp::Sample<S>]) -> Vec<(usize, u6
 }
 
 /// The certificate's description of the instance: its sizes, γ, c and the dataset states D.
-fn model_info<S: Scalar>(inst: &Instance<S>, c: &S, d: &[usize]) -> ModelInfo {
+fn model_info<S: Scalar>(inst: &Instance<S>, c: &S, d: &[usize], evidence: Evidence) -> ModelInfo {
     let mdp = &inst.mdp;
+    let mut cut = serde_json::Map::new();
+    let mut first = |name: &str, len: usize| match evidence {
+        Evidence::Bounded(k) if len > k => {
+            cut.insert(name.into(), json!({ "shown": k, "total": len }));
+            k
+        }
+        _ => len,
+    };
+    let d_states = d[..first("d_states", d.len())].to_vec();
+    let state_names = mdp.state_names[..first("state_names", mdp.n_states)].to_vec();
     ModelInfo {
         states: mdp.n_states,
         actions: mdp.n_actions,
@@ -327,10 +412,11 @@ fn model_info<S: Scalar>(inst: &Instance<S>, c: &S, d: &[usize]) -> ModelInfo {
         threshold: c.to_json(),
         dataset_size: inst.dataset.len(),
         dataset_states: inst.dataset_states.name(),
-        d_states: d.to_vec(),
+        d_states,
         zeta_source: inst.zeta_source.clone(),
-        state_names: mdp.state_names.clone(),
+        state_names,
         action_names: mdp.action_names.clone(),
+        truncated: (!cut.is_empty()).then_some(Value::Object(cut)),
     }
 }
 

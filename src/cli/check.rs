@@ -2,7 +2,7 @@
 //! Propositions 1 and 3).
 
 use super::{Format, Outcome, Reading, exit, load, write_atomic};
-use luc::certificate::{OutputFormat, Report, certify_phased, render};
+use luc::certificate::{Evidence, OutputFormat, Report, certify_with, render};
 use luc::fixture::{self as fixture, AnyInstance, parse_cli_threshold};
 use luc::mdp::Instance;
 use luc::num::Scalar;
@@ -37,10 +37,24 @@ pub struct Args {
     /// Write the certificate to this file (atomically) instead of standard output.
     #[arg(long, short)]
     output: Option<PathBuf>,
+    /// How much evidence the JSON certificate carries: `bounded` (counts for every set, the
+    /// first --evidence-limit items of each list, counterexample trajectories whole) or `full`
+    /// (every list).
+    #[arg(long, value_enum, default_value = "bounded")]
+    evidence: EvidenceArg,
+    /// Items per list in bounded evidence.
+    #[arg(long, default_value_t = luc::certificate::EVIDENCE_LIMIT)]
+    evidence_limit: usize,
     /// Print where the time and memory went, phase by phase (read, parse, build, each claim,
     /// render, write), to standard error.
     #[arg(long)]
     timings: bool,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum EvidenceArg {
+    Bounded,
+    Full,
 }
 
 pub fn run(a: Args) -> Outcome {
@@ -96,7 +110,11 @@ fn check<S: Scalar>(mut inst: Instance<S>, a: &Args, mut phases: Phases) -> Outc
         tolerance: a.tolerance,
         ..Settings::default()
     };
-    let report: Report<S> = certify_phased(&inst, &settings, &mut phases)?;
+    let evidence = match (a.evidence, a.evidence_limit) {
+        (EvidenceArg::Full, _) => Evidence::Full,
+        (EvidenceArg::Bounded, k) => Evidence::Bounded(k),
+    };
+    let report: Report<S> = certify_with(&inst, &settings, evidence, &mut phases)?;
     let text = render(
         &inst,
         &report,
