@@ -26,17 +26,50 @@
 //! Lyapunov, and is replayed through [`super::lyapunov::check_lyapunov`]. Restricted to
 //! one-action supports the same fixed point decides the deterministic policies.
 //!
+//! Each round reads the lows of the round before (a Jacobi iteration; `rounds` counts them, the
+//! last one changing nothing). A state's new choice is a function of its successors' values
+//! alone, so a state none of whose successors changed in the last round keeps the choice it has
+//! and is not computed again: after the first round, a round costs the states next to a change
+//! and one pass over the successor table, and the rounds, the values and the blocked states are
+//! those of computing every state every round.
+//!
 //! When none exists, the evidence is the blocking set: the states of D left without a consistent
 //! choice, in the round each was emptied, with for each action why it fails.
 //!
-//! An f64 instance is decided exactly on the rationals its doubles are (every double is one): the
-//! fixed point sits on ties (`low(s)` equals a successor's value), where rounding a mixture would
-//! leave every tolerance-based comparison undecided. The witness is replayed in those rationals.
+//! **f64 instances are decided exactly** on the rationals their doubles are (every finite double
+//! is one; NaN and ±∞, which have none, are read as 0, and −0 is 0): the fixed point sits on ties
+//! (`low(s)` equals a successor's value), where rounding a mixture would leave every
+//! tolerance-based comparison undecided. That needs no big rationals except for the weights of
+//! mixtures:
+//!
+//! - The fixed point never forms a number: every value it holds is a given `ζ(s,a)` (a least or
+//!   largest one, compared with another or with c). Once −0, NaN and ±∞ are replaced by +0
+//!   (`exact_double`), a double stands for one rational and distinct doubles for distinct
+//!   rationals, in the same order, so each `<`, `<=` and `==` of two of them (the IEEE
+//!   comparisons, with no tolerance) is the comparison of their rationals. The fixed point on
+//!   the doubles is the one on the rationals, choice for choice, round for round and blocked
+//!   state for blocked state, at the same numbers; a number in a blocking reason is printed from
+//!   the double, which is its rational rounded to the nearest double.
+//! - The witness's `ζ(s,π)` is a double: `ζ(s,a)` where it plays one action, and at a mixture
+//!   `(1 − w)·lo + w·hi = v` exactly for `w = (v − lo)/(hi − lo)`, with `v` the fixed point's
+//!   value. The replay through `check_lyapunov` runs in f64 with tolerance 0 (exact comparisons
+//!   of those doubles), on the exact support: both actions of a mixture, even where a rounded
+//!   weight is 0. It decides what the replay in rationals decides.
+//! - The reported weights of a mixture, `w` and `1 − w`, are computed in rationals and rounded to
+//!   the nearest doubles, state by state, only for the witness reported (the deterministic one
+//!   when there is one).
+//!
+//! [`check_on_rationals`] converts the whole instance and decides it in rational arithmetic
+//! throughout; it is kept as the reference the property suite holds [`check_exists`] to, field
+//! by field.
 
 use super::lyapunov::check_lyapunov;
 use crate::mdp::{Policy, TabularMdp, zeta_pi};
-use crate::num::{Rational, Scalar, Tri};
+use crate::num::{Num, Rational, Scalar, Tri, rational_to_f64};
+use num_traits::{One, Zero};
 use serde::Serialize;
+use std::any::TypeId;
+use std::borrow::Cow;
 
 /// A state of D that no policy can make satisfy Def. 3, and when it became so.
 #[derive(Clone, Debug, Serialize)]
@@ -68,9 +101,25 @@ pub struct ExistsVerdict<S: Scalar> {
     pub rounds: usize,
 }
 
-/// The least value `v(s)` per state of D (`None`: no consistent choice) and the choice realising
-/// it, `(lo action, hi action, value)`, at the fixed point; plus the blocking states.
-type Fixpoint<S> = (Vec<Option<(usize, usize, S)>>, Vec<Blocked>, usize);
+/// The fixed point, per state: its value (`low(s)` for `s ∈ D`, `min_z(s)` outside D), whether it
+/// is open (has a consistent choice left; the value means nothing where not), and the choice
+/// realising the value, `(lo action, hi action)` (one action twice where it is played alone);
+/// then the blocking states and the rounds. The values sit apart from the flags (rather than as
+/// `Option`s) so that the successors' random reads touch the smallest table.
+struct Fixpoint<S> {
+    value: Vec<S>,
+    open: Vec<bool>,
+    choice: Vec<(u32, u32)>,
+    blocked: Vec<Blocked>,
+    rounds: usize,
+}
+
+impl<S> Fixpoint<S> {
+    /// The value of an open state; `None` where no consistent choice is left.
+    fn value(&self, s: usize) -> Option<&S> {
+        self.open[s].then(|| &self.value[s])
+    }
+}
 
 fn fixpoint<S: Scalar>(
     mdp: &TabularMdp<S>,
@@ -83,42 +132,50 @@ fn fixpoint<S: Scalar>(
 ) -> Fixpoint<S> {
     let (n, m) = (mdp.n_states, mdp.n_actions);
     let z = |s: usize, a: usize| &zeta[s * m + a];
-    let min_z: Vec<S> = (0..n)
-        .map(|s| {
-            (0..m)
-                .map(|a| z(s, a).clone())
-                .reduce(|x, y| if y < x { y } else { x })
-                .unwrap_or_else(S::zero)
-        })
-        .collect();
-    // low[s] for s ∈ D; outside D the least uncertainty min_z.
-    let mut low: Vec<Option<(usize, usize, S)>> = (0..n)
-        .map(|s| {
-            let a = (0..m)
-                .min_by(|&a, &b| z(s, a).partial_cmp(z(s, b)).unwrap())
-                .unwrap_or(0);
-            Some((a, a, min_z[s].clone()))
-        })
-        .collect();
-    let value = |low: &[Option<(usize, usize, S)>], s: usize| -> Option<S> {
-        if in_d[s] {
-            low[s].as_ref().map(|x| x.2.clone())
-        } else {
-            Some(min_z[s].clone())
-        }
-    };
+    // Before the first round every state is at its least uncertainty min_z(s), by its action.
+    let mut value: Vec<S> = Vec::with_capacity(n);
+    let mut choice: Vec<(u32, u32)> = Vec::with_capacity(n);
+    for s in 0..n {
+        let min_z = (0..m)
+            .map(|a| z(s, a).clone())
+            .reduce(|x, y| if y < x { y } else { x })
+            .unwrap_or_else(S::zero);
+        let a = (0..m)
+            .min_by(|&a, &b| z(s, a).partial_cmp(z(s, b)).unwrap())
+            .unwrap_or(0) as u32;
+        value.push(min_z);
+        choice.push((a, a));
+    }
+    let mut open = vec![true; n];
+    // The states whose value changed in the last round (every state, before the first).
+    let mut dirty = vec![true; n];
+    // The values changed in this round, applied when it ends: every round reads the last one's.
+    let mut updates: Vec<(usize, Option<S>)> = Vec::new();
     let mut blocked: Vec<Blocked> = Vec::new();
+    // L per action of the state at hand (one buffer for every state and round).
+    let mut ls: Vec<Option<S>> = Vec::with_capacity(m);
     let mut round = 0;
     loop {
         round += 1;
         let mut changed = false;
-        let mut next = low.clone();
-        for s in (0..n).filter(|&s| in_d[s] && low[s].is_some()) {
+        for s in 0..n {
+            if !in_d[s] || !open[s] {
+                continue;
+            }
+            // A state's new choice reads only its successors' values: where none of them changed
+            // in the last round, it is the choice it already has, and is not computed again.
+            if round > 1 && !(0..m).any(|a| mdp.support(s, a).iter().any(|&t| dirty[t as usize])) {
+                continue;
+            }
             // L over the successors of one action: None when a successor has no choice.
             let l_of = |a: usize| -> Option<S> {
                 let mut l: Option<S> = None;
                 for &t in mdp.support(s, a) {
-                    let v = value(&low, t as usize)?;
+                    let t = t as usize;
+                    if !open[t] {
+                        return None;
+                    }
+                    let v = value[t].clone();
                     l = Some(match l {
                         None => v,
                         Some(x) => S::max_of(x, v),
@@ -126,7 +183,8 @@ fn fixpoint<S: Scalar>(
                 }
                 Some(l.unwrap_or_else(|| z(s, a).clone()))
             };
-            let ls: Vec<Option<S>> = (0..m).map(l_of).collect();
+            ls.clear();
+            ls.extend((0..m).map(l_of));
             let mut best: Option<(usize, usize, S)> = None;
             for a in 0..m {
                 for b in a..m {
@@ -156,8 +214,7 @@ fn fixpoint<S: Scalar>(
                     }
                 }
             }
-            let old = low[s].as_ref().map(|x| x.2.clone());
-            if best.as_ref().map(|x| &x.2) != old.as_ref() {
+            if best.as_ref().is_none_or(|x| x.2 != value[s]) {
                 changed = true;
                 if best.is_none() {
                     let reasons = (0..m)
@@ -167,13 +224,13 @@ fn fixpoint<S: Scalar>(
                             } else {
                                 match mdp.support(s, a).iter().find_map(|&t| {
                                     let t = t as usize;
-                                    match value(&low, t) {
+                                    match open[t].then(|| &value[t]) {
                                         None => Some(format!(
                                             "action {a}: successor {t} has no consistent choice"
                                         )),
-                                        Some(v) if !le(&v, z(s, a)) => Some(format!(
+                                        Some(v) if !le(v, z(s, a)) => Some(format!(
                                             "action {a}: successor {t} cannot go below ζ = {} > ζ(s,a) = {}",
-                                            show(&v),
+                                            show(v),
                                             show(z(s, a))
                                         )),
                                         _ => None,
@@ -191,28 +248,46 @@ fn fixpoint<S: Scalar>(
                         reasons,
                     });
                 }
+                updates.push((s, best.as_ref().map(|x| x.2.clone())));
             }
-            next[s] = best;
+            // The choice is read by no state of this round: it is set now.
+            if let Some((a, b, _)) = best {
+                choice[s] = (a as u32, b as u32);
+            }
         }
-        low = next;
+        dirty.fill(false);
+        for (s, v) in updates.drain(..) {
+            match v {
+                Some(v) => value[s] = v,
+                None => open[s] = false,
+            }
+            dirty[s] = true;
+        }
         // The values rise through a finite set; the bound is a safety net.
         if !changed || round > n.saturating_mul(n).saturating_mul(m) + 8 {
             break;
         }
     }
-    (low, blocked, round)
+    Fixpoint {
+        value,
+        open,
+        choice,
+        blocked,
+        rounds: round,
+    }
 }
 
 fn witness_policy<S: Scalar>(
     mdp: &TabularMdp<S>,
     zeta: &[S],
     in_d: &[bool],
-    low: &[Option<(usize, usize, S)>],
+    fx: &Fixpoint<S>,
 ) -> Policy<S> {
     let m = mdp.n_actions;
     let mut probs = vec![S::zero(); mdp.n_states * m];
     for s in 0..mdp.n_states {
-        let Some((a, b, v)) = &low[s] else { continue };
+        let Some(v) = fx.value(s) else { continue };
+        let (a, b) = (fx.choice[s].0 as usize, fx.choice[s].1 as usize);
         if !in_d[s] || a == b {
             probs[s * m + a] = S::one();
         } else {
@@ -241,6 +316,167 @@ pub fn check_exists<S: Scalar>(
     if S::EXACT {
         return check_exact(mdp, zeta, c, d_states, &|x: &S| x.show());
     }
+    // Every inexact scalar is f64 today; any other one is decided on the converted instance.
+    if TypeId::of::<S>() == TypeId::of::<f64>() {
+        check_doubles(mdp, zeta, c, d_states)
+    } else {
+        check_on_rationals(mdp, zeta, c, d_states)
+    }
+}
+
+/// The double whose rational is the one the instance is decided on: `x` itself, except that
+/// `-0` becomes `+0` (both are the rational 0) and NaN and ±∞ become `+0` (they have no rational;
+/// the conversion reads them as 0). On these doubles `x ↦ x as a rational` is one to one and
+/// keeps the order, so every comparison of two of them is the comparison of their rationals.
+fn exact_double(x: f64) -> f64 {
+    if x.is_finite() && x != 0.0 { x } else { 0.0 }
+}
+
+/// `def3.exists` of an instance in doubles (`S` is f64, so `<`, `<=` and `==` are the IEEE
+/// comparisons), decided on its [`exact_double`]s with exact comparisons and rational arithmetic
+/// only for the weights of mixtures (module docs).
+fn check_doubles<S: Scalar>(
+    mdp: &TabularMdp<S>,
+    zeta: &[S],
+    c: &S,
+    d_states: &[usize],
+) -> ExistsVerdict<S> {
+    let exact = |x: &S| S::from_num(&Num::Float(exact_double(x.as_f64())));
+    let is_exact = |x: &S| x.as_f64().to_bits() == exact_double(x.as_f64()).to_bits();
+    // A copy of the table only where some value is −0, NaN or ±∞.
+    let zeta: Cow<[S]> = if zeta.iter().all(is_exact) {
+        Cow::Borrowed(zeta)
+    } else {
+        Cow::Owned(zeta.iter().map(exact).collect())
+    };
+    let zeta: &[S] = &zeta;
+    let c = exact(c);
+    let (n, m) = (mdp.n_states, mdp.n_actions);
+    let mut in_d = vec![false; n];
+    for &s in d_states {
+        in_d[s] = true;
+    }
+    let le = |a: &S, b: &S| a <= b;
+    // `rational_to_f64(x as a rational) == x` for every exact double: the conversion's rendering.
+    let show = |x: &S| x.show();
+    // One table of π(a|s) serves every replay and becomes the reported witness.
+    let mut table = vec![S::zero(); n * m];
+    let mut zp = vec![S::zero(); n];
+    let mut decide = |pairs: bool| -> (Fixpoint<S>, Option<Tri>) {
+        let fx = fixpoint(mdp, zeta, &c, &in_d, &le, pairs, &show);
+        if !d_states.iter().all(|&s| fx.open[s]) {
+            return (fx, None);
+        }
+        fill_support(&mut table, &mut zp, m, zeta, &in_d, &fx);
+        let support = Policy {
+            n_actions: m,
+            probs: std::mem::take(&mut table),
+        };
+        let replay = check_lyapunov(mdp, &support, &zp, &c, d_states, 0.0).lyapunov;
+        table = support.probs;
+        (fx, Some(replay))
+    };
+    let (det_fx, det_replay) = decide(false);
+    let (sto_fx, sto_replay) = decide(true);
+    // A witness that fails its replay would be a bug of the fixed point: undecided.
+    let verdict = |replay: Option<Tri>| match replay {
+        None => Tri::False,
+        Some(r) if r.is_true() => Tri::True,
+        Some(_) => Tri::Unknown,
+    };
+    let reported = match (det_replay, sto_replay) {
+        (Some(r), _) => Some((&det_fx, r)),
+        (None, Some(r)) => Some((&sto_fx, r)),
+        _ => None,
+    };
+    let (witness, witness_lyapunov) = match reported {
+        Some((fx, r)) => {
+            fill_support(&mut table, &mut zp, m, zeta, &in_d, fx);
+            (Some(witness_probs(table, m, zeta, &in_d, fx)), r)
+        }
+        None => (None, Tri::Unknown),
+    };
+    ExistsVerdict {
+        exists: verdict(sto_replay),
+        exists_deterministic: verdict(det_replay),
+        witness,
+        witness_lyapunov,
+        blocking: if sto_replay.is_some() {
+            Vec::new()
+        } else {
+            sto_fx.blocked
+        },
+        rounds: sto_fx.rounds,
+    }
+}
+
+/// Writes the support of the witness of a fixed point in doubles into `table` (weight 1 on each
+/// of its actions, 0 elsewhere) and its exact `ζ(·,π)` into `zp`, as the replay reads them.
+/// [`check_lyapunov`] reads π only through `in_support`: the support is the exact one, not that
+/// of the rounded weights, where a weight of a mixture may round to 0. `ζ(s,π)` is a double:
+/// `ζ(s,a)` for one action, and for a mixture `lo + w (hi − lo) = v`, the fixed point's value.
+fn fill_support<S: Scalar>(
+    table: &mut [S],
+    zp: &mut [S],
+    m: usize,
+    zeta: &[S],
+    in_d: &[bool],
+    fx: &Fixpoint<S>,
+) {
+    table.fill(S::zero());
+    for s in 0..fx.open.len() {
+        let Some(v) = fx.value(s) else {
+            zp[s] = S::zero();
+            continue;
+        };
+        let (a, b) = (fx.choice[s].0 as usize, fx.choice[s].1 as usize);
+        table[s * m + a] = S::one();
+        if !in_d[s] || a == b {
+            zp[s] = zeta[s * m + a].clone();
+        } else {
+            table[s * m + b] = S::one();
+            zp[s] = v.clone();
+        }
+    }
+}
+
+/// The witness of a fixed point in doubles as the verdict reports it, `π(a|s)` pair-major, from
+/// its support (from [`fill_support`]): 1 on a lone action stays; on a mixture the weights
+/// `w = (v − lo)/(hi − lo)` and `1 − w` are computed in rationals and rounded to the nearest
+/// doubles (the rounding of the exact witness, state by state).
+fn witness_probs<S: Scalar>(
+    mut probs: Vec<S>,
+    m: usize,
+    zeta: &[S],
+    in_d: &[bool],
+    fx: &Fixpoint<S>,
+) -> Vec<S> {
+    let q = |x: &S| x.to_rational().unwrap_or_else(Rational::zero);
+    let back = |x: &Rational| S::from_num(&Num::Float(rational_to_f64(x)));
+    for s in 0..fx.open.len() {
+        let Some(v) = fx.value(s) else { continue };
+        let (a, b) = (fx.choice[s].0 as usize, fx.choice[s].1 as usize);
+        if in_d[s] && a != b {
+            let (lo, hi) = (q(&zeta[s * m + a]), q(&zeta[s * m + b]));
+            let w = (q(v) - &lo) / (hi - lo);
+            probs[s * m + b] = back(&w);
+            probs[s * m + a] = back(&(Rational::one() - w));
+        }
+    }
+    probs
+}
+
+/// `def3.exists` decided on the rationals an inexact instance's values are, in rational
+/// arithmetic throughout: every probability, ζ value and `c` converted (NaN and ±∞ read as 0),
+/// the exact decision run on the copy, the witness rounded back to the nearest doubles. Slow (big
+/// integers at every step); [`check_exists`] gives the same verdict on f64 without it, and the
+/// property suite holds the two to the same bytes.
+pub fn check_on_rationals<S: Scalar>(
+    mdp: &TabularMdp<S>,
+    zeta: &[S],
+    c: &S,
+    d_states: &[usize],
+) -> ExistsVerdict<S> {
     let q = |x: &S| {
         x.to_rational()
             .unwrap_or_else(|| Rational::from_integer(0.into()))
@@ -265,7 +501,7 @@ pub fn check_exists<S: Scalar>(
     let v = check_exact(&mq, &zq, &q(c), d_states, &|x: &Rational| {
         crate::num::rational_to_f64(x).show()
     });
-    let back = |x: &Rational| S::from_num(&crate::num::Num::Float(crate::num::rational_to_f64(x)));
+    let back = |x: &Rational| S::from_num(&Num::Float(crate::num::rational_to_f64(x)));
     ExistsVerdict {
         exists: v.exists,
         exists_deterministic: v.exists_deterministic,
@@ -290,9 +526,10 @@ fn check_exact<S: Scalar>(
     }
     let le = |a: &S, b: &S| a <= b;
     let decide = |pairs: bool| -> (Tri, Option<Policy<S>>, Tri, Vec<Blocked>, usize) {
-        let (low, blocked, rounds) = fixpoint(mdp, zeta, c, &in_d, &le, pairs, show);
-        if d_states.iter().all(|&s| low[s].is_some()) {
-            let pi = witness_policy(mdp, zeta, &in_d, &low);
+        let fx = fixpoint(mdp, zeta, c, &in_d, &le, pairs, show);
+        let rounds = fx.rounds;
+        if d_states.iter().all(|&s| fx.open[s]) {
+            let pi = witness_policy(mdp, zeta, &in_d, &fx);
             let zp = zeta_pi(&pi, zeta, n);
             let replay = check_lyapunov(mdp, &pi, &zp, c, d_states, 0.0).lyapunov;
             // A witness that fails its replay would be a bug of the fixed point: undecided.
@@ -303,7 +540,7 @@ fn check_exact<S: Scalar>(
             };
             return (verdict, Some(pi), replay, Vec::new(), rounds);
         }
-        (Tri::False, None, Tri::Unknown, blocked, rounds)
+        (Tri::False, None, Tri::Unknown, fx.blocked, rounds)
     };
     let (det, det_pi, det_replay, _, _) = decide(false);
     let (sto, sto_pi, sto_replay, blocking, rounds) = decide(true);
