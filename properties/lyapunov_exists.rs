@@ -1,12 +1,14 @@
 //! `def3.exists` (Definition 3, Eq. 3: does any policy satisfy it?) against brute force: every
 //! deterministic policy of a tiny instance is tried, and every two-action mixture on a grid of
-//! weights; the fixed point must agree with the first and never contradict the second.
+//! weights; the fixed point must agree with the first and never contradict the second. On f64
+//! instances, against the same instance converted to its rationals and decided in rational
+//! arithmetic throughout: every field equal.
 
 use crate::r#gen::{self as g, Shape};
 use luc::mdp::{Instance, Policy, dataset_states, zeta_pi};
-use luc::num::{Rational, Tri};
+use luc::num::{Rational, Tri, rational_to_f64};
 use luc::theory::lyapunov::check_lyapunov;
-use luc::theory::lyapunov_exists::check_exists;
+use luc::theory::lyapunov_exists::{check_exists, check_on_rationals};
 use num_traits::{One, Zero};
 use proptest::prelude::*;
 
@@ -86,8 +88,65 @@ fn some_mixture(inst: &Instance<Rational>) -> bool {
     })
 }
 
+/// The ζ values and thresholds of the f64 instances, indexed by the generator's value in
+/// `{0, 1/4, 1/2, 3/4, 1}` (so that ties stay ties): those values themselves; values that are not
+/// dyadic; −0, the least subnormal and values far apart (a mixture's weight `(v − lo)/(hi − lo)`
+/// may round to 0); NaN and ±∞ (which the conversion reads as 0, and with them −0 and 0 tie).
+const F64_ZVALS: [[f64; 5]; 4] = [
+    [0.0, 0.25, 0.5, 0.75, 1.0],
+    [0.0, 0.1, 0.3, 0.7, 1.0],
+    [-0.0, 5e-324, 1e-300, 0.1, 1e300],
+    [f64::NAN, -0.0, f64::INFINITY, 0.5, f64::NEG_INFINITY],
+];
+
+/// A generated instance in f64 with each ζ value and the threshold replaced by its entry of
+/// `F64_ZVALS[table]`.
+fn f64_instance(inst: &Instance<Rational>, table: usize) -> Instance<f64> {
+    let grid = [0.0, 0.25, 0.5, 0.75, 1.0];
+    let map = |x: f64| F64_ZVALS[table][grid.iter().position(|&y| y == x).unwrap()];
+    let mut fi = g::to_f64(inst);
+    for z in &mut fi.zeta {
+        *z = map(*z);
+    }
+    fi.threshold = fi.threshold.map(map);
+    fi
+}
+
 proptest! {
     #![proptest_config(g::config("properties/regressions/lyapunov_exists.txt", 128))]
+
+    /// On f64, `check_exists` compares doubles and forms rationals only for the weights of
+    /// mixtures; it must give what deciding the instance's rationals gives (the conversion of
+    /// every number, the exact fixed point and replay, the witness rounded back), field by field:
+    /// verdicts, witness bits, replay, blocking states, rounds and reasons.
+    #[test]
+    fn def3_exists_f64_equals_its_rationals(
+        case in g::mixed(Shape::small()),
+        table in 0..F64_ZVALS.len(),
+    ) {
+        let fi = f64_instance(&case.0, table);
+        let d = dataset_states(fi.mdp.n_states, &fi.dataset, fi.dataset_states);
+        let c = fi.threshold.unwrap();
+        let fast = check_exists(&fi.mdp, &fi.zeta, &c, &d, 1e-9);
+        let exact = check_on_rationals(&fi.mdp, &fi.zeta, &c, &d);
+        // Debug prints every double exactly (−0 included), so equal text is equal fields.
+        prop_assert_eq!(format!("{fast:?}"), format!("{exact:?}"));
+        prop_assert_eq!(
+            serde_json::to_string(&fast).unwrap(),
+            serde_json::to_string(&exact).unwrap()
+        );
+    }
+
+    /// A finite double other than −0 is its rational rounded to the nearest double: the numbers
+    /// in the blocking reasons of an f64 instance are printed from the doubles the fixed point
+    /// compares, where the conversion printed them from their rationals.
+    #[test]
+    fn a_double_is_its_rational_rounded(bits in any::<u64>()) {
+        let x = f64::from_bits(bits);
+        prop_assume!(x.is_finite() && x.to_bits() != (-0.0f64).to_bits());
+        let back = rational_to_f64(&Rational::from_float(x).unwrap());
+        prop_assert_eq!(back.to_bits(), x.to_bits());
+    }
 
     /// The deterministic fixed point equals the enumeration of every deterministic policy; the
     /// stochastic one is implied by it, never contradicted by a grid of mixtures, and its
@@ -125,6 +184,26 @@ proptest! {
         for (x, y) in [(e.exists, f.exists), (e.exists_deterministic, f.exists_deterministic)] {
             prop_assert!(y == x || y == Tri::Unknown, "exact {:?}, f64 {:?}", x, y);
         }
+    }
+}
+
+/// The doubles at the ends of the range, where a random bit pattern seldom lands.
+#[test]
+fn the_extreme_doubles_are_their_rationals_rounded() {
+    let sub = f64::from_bits(1);
+    for x in [
+        0.0,
+        sub,
+        -sub,
+        f64::from_bits(0x000f_ffff_ffff_ffff),
+        f64::MIN_POSITIVE,
+        1.0 - f64::EPSILON / 2.0,
+        1.0 + f64::EPSILON,
+        f64::MAX,
+        f64::MIN,
+    ] {
+        let back = rational_to_f64(&Rational::from_float(x).unwrap());
+        assert_eq!(back.to_bits(), x.to_bits(), "{x:e}");
     }
 }
 
