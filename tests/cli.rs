@@ -1290,6 +1290,11 @@ fn json_evidence_is_bounded_by_default_and_full_on_request() {
     assert_eq!(exit.last().unwrap(), n - 1);
     assert!(def2["truncated"].get("exit.states").is_none());
 
+    // The Markdown page reads the instance, not the cut lists.
+    let md = luc(&["check", p]);
+    expect_code(&md, 1, "markdown");
+    assert!(stdout(&md).contains(&format!("… and {} more", n - 1 - 20)));
+
     let five = json_of(&luc(&[
         "check",
         p,

@@ -113,17 +113,21 @@ struct Page<'a, S: Scalar> {
     sn: Vec<String>,
     an: Vec<String>,
     c: S,
+    /// D, whole (the certificate's `model.d_states` may be cut to the evidence limit).
+    d: Vec<usize>,
 }
 
 /// Renders the report as Markdown: the header and the verdicts, then one section per claim.
 pub fn render<S: Scalar>(inst: &Instance<S>, r: &Report<S>) -> String {
-    let m = &r.certificate.model;
+    // Names and D come from the instance: the certificate's lists may be cut to the evidence
+    // limit, and this page bounds its own lists.
     let p = Page {
         inst,
         r,
-        sn: escape_all(&m.state_names),
-        an: escape_all(&m.action_names),
+        sn: escape_all(&inst.mdp.state_names),
+        an: escape_all(&inst.mdp.action_names),
         c: inst.threshold.clone().unwrap_or_else(S::zero),
+        d: crate::mdp::dataset_states(inst.mdp.n_states, &inst.dataset, inst.dataset_states),
     };
     let mut o = String::new();
     header(&mut o, &p);
@@ -178,7 +182,7 @@ fn header<S: Scalar>(o: &mut String, p: &Page<S>) {
         c.show(),
         m.dataset_size,
         m.dataset_states,
-        list(sn, &m.d_states)
+        list(sn, &p.d)
     );
     let _ = writeln!(
         o,
