@@ -27,12 +27,12 @@ enum ExperimentCommand {
     /// (the O(·) constant set to 1) on random problems; prints the slack distribution
     /// (theory/thm2.md). Exit 1 if some instance has RHS = 0 < LHS (a refutation whatever the
     /// constant), 0 otherwise.
-    Thm2(Thm2Args),
+    Thm2(RandomRunArgs),
     /// Lemma 1, Lemma 3, Corollary 1, Lemma 4 and Lemma 5 (App. A.2), decided on random problems
     /// (theory/lemma1.md, lemma3.md, lemma4.md, lemma5.md); Lemma 1's probability exactly and
     /// over fresh datasets. Exit 1 if some claim as printed is refuted, 0 otherwise, 2 on bad
     /// input.
-    Lemmas(LemmasArgs),
+    Lemmas(RandomRunArgs),
     /// The Figure-1 story over a grid of β̂ and β: where LUC's policy is reliable and the
     /// baseline's is not. Prints the table and writes `sweep.md`, `sweep.json` and `sweep.svg`.
     BetaSweep(BetaSweepArgs),
@@ -71,28 +71,14 @@ struct Prop2Args {
     format: Format,
 }
 
+/// The options of a run on random instances whose configuration is all in its file.
 #[derive(clap::Args)]
-struct Thm2Args {
+struct RandomRunArgs {
     #[arg(long)]
     instances: Option<usize>,
     #[arg(long)]
     seed: Option<u64>,
-    /// A JSON file with the configuration (`Thm2Config`; missing fields default).
-    #[arg(long)]
-    config: Option<PathBuf>,
-    #[arg(long)]
-    print_config: bool,
-    #[arg(long, value_enum, default_value = "md")]
-    format: Format,
-}
-
-#[derive(clap::Args)]
-struct LemmasArgs {
-    #[arg(long)]
-    instances: Option<usize>,
-    #[arg(long)]
-    seed: Option<u64>,
-    /// A JSON file with the configuration (`LemmasConfig`; missing fields default).
+    /// A JSON file with the configuration (missing fields default; `--print-config` shows them).
     #[arg(long)]
     config: Option<PathBuf>,
     #[arg(long)]
@@ -200,8 +186,8 @@ fn prop2(a: Prop2Args) -> Outcome {
 }
 
 /// Theorem 2's bound measured on random problems.
-fn thm2(a: Thm2Args) -> Outcome {
-    let Thm2Args {
+fn thm2(a: RandomRunArgs) -> Outcome {
+    let RandomRunArgs {
         instances,
         seed,
         config,
@@ -228,8 +214,8 @@ fn thm2(a: Thm2Args) -> Outcome {
 }
 
 /// The appendix lemmas decided on random problems.
-fn lemmas(a: LemmasArgs) -> Outcome {
-    let LemmasArgs {
+fn lemmas(a: RandomRunArgs) -> Outcome {
+    let RandomRunArgs {
         instances,
         seed,
         config,
