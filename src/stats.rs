@@ -122,23 +122,32 @@ pub fn binomial_sf(k: u64, n: u64, p: f64) -> f64 {
     }
 }
 
+/// The p at which P(X ≥ k | p) = α (0 when k = 0): the Clopper–Pearson lower tail bound.
+fn cp_lower(k: u64, n: u64, alpha: f64) -> f64 {
+    if k == 0 {
+        0.0
+    } else {
+        bisect(|p| binomial_sf(k, n, p), alpha, true)
+    }
+}
+
+/// The p at which P(X ≤ k | p) = α (1 when k = n): the Clopper–Pearson upper tail bound.
+fn cp_upper(k: u64, n: u64, alpha: f64) -> f64 {
+    if k == n {
+        1.0
+    } else {
+        // P(X ≤ k | p) = 1 − P(X ≥ k + 1 | p), decreasing in p.
+        bisect(|p| 1.0 - binomial_sf(k + 1, n, p), alpha, false)
+    }
+}
+
 /// The exact (Clopper–Pearson 1934) two-sided interval for a binomial proportion, equal tails:
 /// `lo` solves P(X ≥ k | lo) = δ/2 (0 when k = 0) and `hi` solves P(X ≤ k | hi) = δ/2 (1 when
 /// k = n).
 pub fn clopper_pearson(k: u64, n: u64, confidence: f64) -> Result<Interval> {
     let delta = delta_of(confidence)?;
     check_counts(k, n)?;
-    let lo = if k == 0 {
-        0.0
-    } else {
-        bisect(|p| binomial_sf(k, n, p), delta / 2.0, true)
-    };
-    let hi = if k == n {
-        1.0
-    } else {
-        // P(X ≤ k | p) = 1 − P(X ≥ k + 1 | p), decreasing in p.
-        bisect(|p| 1.0 - binomial_sf(k + 1, n, p), delta / 2.0, false)
-    };
+    let (lo, hi) = (cp_lower(k, n, delta / 2.0), cp_upper(k, n, delta / 2.0));
     Ok(Interval {
         estimate: k as f64 / n as f64,
         lo,
@@ -155,11 +164,7 @@ pub fn clopper_pearson(k: u64, n: u64, confidence: f64) -> Result<Interval> {
 pub fn clopper_pearson_upper(k: u64, n: u64, confidence: f64) -> Result<Interval> {
     let delta = delta_of(confidence)?;
     check_counts(k, n)?;
-    let hi = if k == n {
-        1.0
-    } else {
-        bisect(|p| 1.0 - binomial_sf(k + 1, n, p), delta, false)
-    };
+    let hi = cp_upper(k, n, delta);
     Ok(Interval {
         estimate: k as f64 / n as f64,
         lo: 0.0,
@@ -332,11 +337,7 @@ pub fn check_confidence(confidence: f64, option: &str) -> Result<f64> {
 pub fn clopper_pearson_lower(k: u64, n: u64, confidence: f64) -> Result<Interval> {
     let delta = delta_of(confidence)?;
     check_counts(k, n)?;
-    let lo = if k == 0 {
-        0.0
-    } else {
-        bisect(|p| binomial_sf(k, n, p), delta, true)
-    };
+    let lo = cp_lower(k, n, delta);
     Ok(Interval {
         estimate: k as f64 / n as f64,
         lo,
