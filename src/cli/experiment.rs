@@ -40,16 +40,8 @@ enum ExperimentCommand {
 
 #[derive(clap::Args)]
 struct Prop2Args {
-    /// Number of random problems (overrides the config's).
-    #[arg(long)]
-    instances: Option<usize>,
-    /// Problem i uses seed S + i (overrides the config's).
-    #[arg(long)]
-    seed: Option<u64>,
-    /// A JSON file with the experiment's configuration (`Prop2Config`; missing fields take
-    /// their defaults). `--print-config` shows the defaults.
-    #[arg(long)]
-    config: Option<PathBuf>,
+    #[command(flatten)]
+    run: RandomRunArgs,
     /// How π is read off f (overrides the config's): softmax (with --temperature), greedy
     /// (τ → 0) or proportional (the literal "π ∝ f").
     #[arg(long, value_enum)]
@@ -61,26 +53,24 @@ struct Prop2Args {
     /// of ζ(s, π): only condition (2) is then tested) or a number.
     #[arg(long)]
     threshold: Option<String>,
-    /// Print the configuration that would be used, as JSON, and exit.
-    #[arg(long)]
-    print_config: bool,
     /// Where failing instances are written (fixture + certificate each).
     #[arg(long, default_value = "target/luc-experiments/prop2")]
     out: PathBuf,
-    #[arg(long, value_enum, default_value = "md")]
-    format: Format,
 }
 
-/// The options of a run on random instances whose configuration is all in its file.
+/// The options every run on random instances has.
 #[derive(clap::Args)]
 struct RandomRunArgs {
+    /// Number of random problems (overrides the config's).
     #[arg(long)]
     instances: Option<usize>,
+    /// Problem i uses seed S + i (overrides the config's).
     #[arg(long)]
     seed: Option<u64>,
     /// A JSON file with the configuration (missing fields default; `--print-config` shows them).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// Print the configuration that would be used, as JSON, and exit.
     #[arg(long)]
     print_config: bool,
     #[arg(long, value_enum, default_value = "md")]
@@ -125,15 +115,18 @@ pub fn run(a: Args) -> Outcome {
 /// Proposition 2 on random problems: counts, failing instances written to `--out`.
 fn prop2(a: Prop2Args) -> Outcome {
     let Prop2Args {
-        instances,
-        seed,
-        config,
+        run:
+            RandomRunArgs {
+                instances,
+                seed,
+                config,
+                print_config: print,
+                format,
+            },
         policy,
         temperature,
         threshold,
-        print_config: print,
         out,
-        format,
     } = a;
     use luc::experiment::prop2::{self, Prop2Config, ThresholdRule};
     let mut cfg = run_config(config.as_deref(), instances, seed, |c: &mut Prop2Config| {
