@@ -450,3 +450,134 @@ fn float_sums_within_1e9_are_accepted() {
         "{stderr}"
     );
 }
+
+/// Runs `luc check FILE` with the data segment limited to `limit_kib` (`ulimit -d`, which bounds
+/// every heap allocation on Linux), with extra environment variables.
+fn luc_check_bounded(file: &Path, limit_kib: u64, env: &[(&str, &str)]) -> Output {
+    let mut cmd = Command::new("sh");
+    cmd.arg("-c")
+        .arg(format!("ulimit -d {limit_kib} && exec \"$0\" check \"$1\""))
+        .arg(env!("CARGO_BIN_EXE_luc"))
+        .arg(file);
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    cmd.output().expect("run luc under sh")
+}
+
+/// Exit 2, nothing on standard output, no panic, and a first line of standard error that starts
+/// with `error: FILE: ` followed by `head`.
+fn assert_rejected(out: &Output, file: &Path, head: &str) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "stderr: {stderr}");
+    assert!(out.stdout.is_empty(), "stdout: {:?}", out.stdout);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    let want = format!("error: {}: {head}", file.display());
+    let line = stderr.lines().next().unwrap_or("");
+    assert!(
+        line.starts_with(&want),
+        "`{line}` does not start with `{want}`"
+    );
+}
+
+/// Heap bound for the inputs below: far under what reading any of them whole would take.
+const BOUND_KIB: u64 = 256 * 1024;
+
+/// A 2 GiB fixture (a sparse file, so it costs no disk) is refused on its size before a byte is
+/// read; the limit is the environment's to raise, and a limit that is not a number is an error.
+#[test]
+fn a_fixture_over_the_input_limit_is_refused_unread() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let file = dir.path().join("huge.json");
+    let f = std::fs::File::create(&file).expect("create");
+    f.set_len(2 << 30).expect("set_len");
+    drop(f);
+    let out = luc_check_bounded(&file, BOUND_KIB, &[]);
+    assert_rejected(
+        &out,
+        &file,
+        "the file has 2147483648 bytes, over luc's input limit of 1073741824 bytes (set LUC_MAX_INPUT_BYTES",
+    );
+
+    let small = dir.path().join("small.json");
+    std::fs::write(&small, "{\"format\": \"luc-mdp/1\"}").expect("write");
+    let out = luc_check_bounded(&small, BOUND_KIB, &[("LUC_MAX_INPUT_BYTES", "10")]);
+    assert_rejected(
+        &out,
+        &small,
+        "the file has 23 bytes, over luc's input limit of 10 bytes",
+    );
+    let out = luc_check_bounded(&small, BOUND_KIB, &[("LUC_MAX_INPUT_BYTES", "lots")]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.starts_with("error: LUC_MAX_INPUT_BYTES=\"lots\": expected a number of bytes"),
+        "{stderr}"
+    );
+}
+
+/// Counts that promise 10¹² states or actions, or 4·10⁹ states against a one-row policy, are
+/// errors before any table of that size exists.
+#[test]
+fn a_fixture_promising_huge_counts_allocates_nothing() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cases = [
+        ("1000000000000", "2", "states: 1000000000000 is too many"),
+        ("1", "1000000000000", "actions: 1000000000000 is too many"),
+        (
+            "4000000000",
+            "2",
+            "policy: has 1 entry, expected 4000000000 (one row per state)",
+        ),
+        (
+            "1",
+            "4000000000",
+            "policy[0]: has 2 entries, expected 4000000000 (one entry per action)",
+        ),
+    ];
+    for (i, (states, actions, head)) in cases.into_iter().enumerate() {
+        let file = dir.path().join(format!("counts-{i}.json"));
+        let text = format!(
+            r#"{{"format": "luc-mdp/1", "gamma": "1/2", "states": {states}, "actions": {actions},
+               "next": [[0, 0]], "zeta": [[0, 0]], "policy": [[1, 0]]}}"#
+        );
+        std::fs::write(&file, text).expect("write");
+        assert_rejected(&luc_check_bounded(&file, BOUND_KIB, &[]), &file, head);
+    }
+}
+
+/// JSON nested 10⁵ deep, at the top level or inside a field: an error naming the position, not a
+/// stack overflow (the parser's depth limit), and no tree built to find the format tag.
+#[test]
+fn deeply_nested_json_is_an_error_not_a_stack_overflow() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let deep = |n: usize| format!("{}{}", "[".repeat(n), "]".repeat(n));
+    let top = dir.path().join("nested-top.json");
+    std::fs::write(&top, deep(100_000)).expect("write");
+    assert_rejected(
+        &luc_check_bounded(&top, BOUND_KIB, &[]),
+        &top,
+        "(root): expected a JSON object (a `luc-mdp/1` fixture), found a JSON value starting with `[`",
+    );
+    // Inside the two fields that accept any JSON value (read untyped), the depth limit answers.
+    let cases = [
+        (
+            "format",
+            format!(r#"{{"format": {}}}"#, deep(100_000)),
+            "format: invalid type: sequence",
+        ),
+        (
+            "unvisited",
+            format!(
+                r#"{{"format": "luc-mdp/1", "uncertainty": {{"kind": "bellman_gap", "unvisited": {}}}}}"#,
+                deep(100_000)
+            ),
+            "line 1, column 202: invalid JSON: recursion limit exceeded",
+        ),
+    ];
+    for (name, text, head) in cases {
+        let file = dir.path().join(format!("nested-{name}.json"));
+        std::fs::write(&file, text).expect("write");
+        assert_rejected(&luc_check_bounded(&file, BOUND_KIB, &[]), &file, head);
+    }
+}

@@ -79,8 +79,7 @@ pub fn run(a: Args) -> Outcome {
 
 /// [`luc::fixture::load`] with each stage as its own phase.
 fn load_phased(path: &Path, phases: &mut Phases) -> anyhow::Result<AnyInstance> {
-    let text =
-        std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let text = luc::io::read_to_string_bounded(path)?;
     phases.mark("read");
     let file = path.display().to_string();
     let stem = path

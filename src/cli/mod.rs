@@ -197,7 +197,7 @@ pub fn read_config<T: serde::de::DeserializeOwned + serde::Serialize + Default>(
     let Some(p) = path else {
         return Ok(T::default());
     };
-    let text = std::fs::read_to_string(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+    let text = luc::io::read_to_string_bounded(p)?;
     let user: serde_json::Value = serde_json::from_str(&text)
         .map_err(|e| anyhow::anyhow!("{}: not JSON: {e}", p.display()))?;
     fn merge(base: &mut serde_json::Value, over: serde_json::Value) {

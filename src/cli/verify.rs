@@ -19,8 +19,7 @@ pub struct Args {
 
 pub fn run(a: Args) -> Outcome {
     let path = a.certificate.display();
-    let text =
-        std::fs::read_to_string(&a.certificate).map_err(|e| anyhow::anyhow!("{path}: {e}"))?;
+    let text = luc::io::read_to_string_bounded(&a.certificate)?;
     let de = &mut serde_json::Deserializer::from_str(&text);
     let cert: LpCertificate = serde_path_to_error::deserialize(de)
         .map_err(|e| anyhow::anyhow!("{path}: {}: {}", e.path(), e.inner()))?;

@@ -114,7 +114,7 @@ pub fn read_tensors<T: serde::de::DeserializeOwned>(
     path: &Path,
     tensors: Option<Device>,
 ) -> Result<(T, Vec<(String, Tensor)>)> {
-    let bytes = std::fs::read(path).map_err(Error::io(path))?;
+    let bytes = crate::io::read_bounded(path)?;
     parse_tensors(&bytes, &path.display().to_string(), tensors)
 }
 
@@ -203,7 +203,7 @@ pub fn read_meta(path: &Path) -> Result<CheckpointMeta> {
 
 /// Loads a checkpoint onto `device`: the agent (networks, optimisers, update count) and its header.
 pub fn load_checkpoint(path: &Path, device: Device) -> Result<(Agent, CheckpointMeta)> {
-    let bytes = std::fs::read(path).map_err(Error::io(path))?;
+    let bytes = crate::io::read_bounded(path)?;
     load_checkpoint_bytes(&bytes, &path.display().to_string(), device)
 }
 

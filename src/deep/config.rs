@@ -668,7 +668,7 @@ impl Config {
     /// Reads and validates a configuration file (JSON), naming the field at fault.
     pub fn read(path: &std::path::Path) -> Result<Config> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(Error::io(path))?;
+        let text = crate::io::read_to_string_bounded(path)?;
         let c = Config::from_json(&text, &file)?;
         Ok(c)
     }

@@ -747,7 +747,7 @@ impl Prop2Report {
         std::fs::create_dir_all(dir).map_err(Error::io(dir))?;
         let manifest = dir.join(MANIFEST);
         if manifest.exists() {
-            let text = std::fs::read_to_string(&manifest).map_err(Error::io(&manifest))?;
+            let text = crate::io::read_to_string_bounded(&manifest)?;
             let old: Vec<String> = serde_json::from_str(&text).map_err(|e| Error::Parse {
                 file: manifest.display().to_string(),
                 path: "(root)".into(),

@@ -753,7 +753,7 @@ impl Checkpoint {
     /// Reads and loads `path` onto `device`.
     pub fn read(path: &std::path::Path, device: Device) -> Result<Checkpoint> {
         let name = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(Error::io(path))?;
+        let bytes = crate::io::read_bounded(path)?;
         let (agent, meta) = crate::deep::checkpoint::load_checkpoint_bytes(&bytes, &name, device)?;
         Ok(Checkpoint {
             sha256: provenance::sha256_hex(&bytes),
