@@ -2,7 +2,7 @@
 # Installs the pinned native dependencies of the `sim` and `deep` features into the git-ignored
 # folder .native/ (idempotent: a component whose stamp file matches its pins is skipped).
 #
-#   scripts/native.sh [mujoco] [assets] [torch] [storm] [h5py]     (default: all five)
+#   scripts/native.sh [mujoco] [assets] [torch] [storm] [h5py] [afl]     (default: all six)
 #
 # Pins (docs/native.md says why):
 #   MuJoCo 3.17.0  — mujoco-rs =7.0.0 is built for exactly this version; the shared library
@@ -16,7 +16,9 @@
 #   h5py 3.16.0    — the reference HDF5 implementation (libhdf5 inside the wheel) for the interop
 #                    tests of luc's D4RL reader and writer (tests/h5py_interop.rs); luc itself
 #                    reads and writes HDF5 in pure Rust (hdf5-pure) and needs no libhdf5.
-# Everything comes from PyPI through pip; nothing else is downloaded.
+#   cargo-afl 0.18.2 — the fuzzing driver (scripts/fuzz.sh, docs/fuzzing.md), from crates.io; its
+#                    build compiles the AFL++ 4.40c it bundles into .native/afl/ (no download).
+# Everything else comes from PyPI through pip; nothing else is downloaded.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT="$PWD/.native"
@@ -27,9 +29,10 @@ GYMNASIUM_VERSION=1.4.0
 TORCH_VERSION=2.11.0
 STORMPY_VERSION=2.0.0
 H5PY_VERSION=3.16.0
+AFL_VERSION=0.18.2
 
 want=("$@")
-[ ${#want[@]} -eq 0 ] && want=(mujoco assets torch storm h5py)
+[ ${#want[@]} -eq 0 ] && want=(mujoco assets torch storm h5py afl)
 
 stamp_ok() { [ -f "$ROOT/$1.stamp" ] && [ "$(cat "$ROOT/$1.stamp")" = "$2" ]; }
 stamp() { echo "$2" > "$ROOT/$1.stamp.tmp" && mv "$ROOT/$1.stamp.tmp" "$ROOT/$1.stamp"; }
@@ -94,8 +97,20 @@ for part in "${want[@]}"; do
         || { echo "error: h5py $H5PY_VERSION does not import from $VENV" >&2; exit 1; }
       stamp h5py "$H5PY_VERSION"
       ;;
+    afl)
+      # cargo-afl keeps AFL++ under $XDG_DATA_HOME/afl.rs; scripts/fuzz.sh sets the same folder.
+      export XDG_DATA_HOME="$ROOT/afl/data"
+      if stamp_ok afl "$AFL_VERSION" && [ -x "$ROOT/afl/bin/cargo-afl" ] \
+        && ls "$XDG_DATA_HOME"/afl.rs/*/afl.rs-"$AFL_VERSION"/afl/bin/afl-fuzz >/dev/null 2>&1; then
+        continue
+      fi
+      cargo install --quiet --locked cargo-afl --version "=$AFL_VERSION" --root "$ROOT/afl"
+      ls "$XDG_DATA_HOME"/afl.rs/*/afl.rs-"$AFL_VERSION"/afl/bin/afl-fuzz >/dev/null 2>&1 \
+        || "$ROOT/afl/bin/cargo-afl" afl config --build --force
+      stamp afl "$AFL_VERSION"
+      ;;
     *)
-      echo "error: unknown component \`$part\` (expected mujoco, assets, torch, storm or h5py)" >&2
+      echo "error: unknown component \`$part\` (expected mujoco, assets, torch, storm, h5py or afl)" >&2
       exit 2
       ;;
   esac

@@ -15,14 +15,15 @@ pub enum Error {
     /// A user file larger than the input limit (`crate::io::input_limit`), refused unread.
     #[error(
         "{path}: the file has {size}, over luc's input limit of {limit} bytes (set {var} to a larger byte count to read it)",
-        path = path.display(),
-        var = crate::io::INPUT_LIMIT_VAR
+        path = path.display()
     )]
     InputTooLarge {
         path: PathBuf,
         /// The size found: `"2147483648 bytes"`, or `"more bytes"` for a stream.
         size: String,
         limit: u64,
+        /// The environment variable that sets the limit.
+        var: &'static str,
     },
     /// The JSON is not well formed or a field has the wrong type.
     #[error("{file}: {path}: {msg}")]

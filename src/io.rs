@@ -35,6 +35,7 @@ pub fn read_bounded(path: &Path) -> Result<Vec<u8>> {
         path: path.to_path_buf(),
         size,
         limit,
+        var: INPUT_LIMIT_VAR,
     };
     let mut f = std::fs::File::open(path).map_err(Error::io(path))?;
     let meta = f.metadata().map_err(Error::io(path))?;

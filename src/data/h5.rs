@@ -170,7 +170,24 @@ pub fn read_d4rl_with(path: &Path, opts: ReadOptions) -> Result<D4rlArrays> {
     };
     let file = path.display().to_string();
     let f = hdf5_pure::File::open_streaming(&path).map_err(|e| h5err(&file, "(file)", e))?;
-    let r = Reader { f, file };
+    read_file(Reader { f, file }, opts)
+}
+
+/// [`read_d4rl_with`] on a file's bytes already in memory (`file` names it in errors): the same
+/// layouts and checks, for a caller that holds the bytes (the fuzz targets, a download).
+pub fn read_d4rl_bytes(bytes: Vec<u8>, file: &str, opts: ReadOptions) -> Result<D4rlArrays> {
+    let f = hdf5_pure::File::from_bytes(bytes).map_err(|e| h5err(file, "(file)", e))?;
+    read_file(
+        Reader {
+            f,
+            file: file.to_string(),
+        },
+        opts,
+    )
+}
+
+/// A D4RL file, or a Minari episode file when it has no `observations`.
+fn read_file(r: Reader, opts: ReadOptions) -> Result<D4rlArrays> {
     if !r.has("observations")
         && let Some(ids) = r.minari_episodes()?
     {

@@ -1,0 +1,53 @@
+//! One function per reader of a user file, taking the file's bytes. Each runs the reader as
+//! `luc` runs it on a file and then what `luc` does next with a file that was accepted, so that
+//! the fuzzer reaches the code a real input reaches. An `Err` is a correct answer to a bad file;
+//! only a panic, a hang or an allocation past the bound is a finding.
+
+/// `luc check FILE`: the `luc-mdp/1` fixture reader, then every claim's checker on what it
+/// accepts (Markdown and JSON rendering included).
+pub fn fixture(data: &[u8]) {
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
+    let Ok(inst) = luc::fixture::parse(text, "fuzz.json", "fuzz") else {
+        return;
+    };
+    match inst {
+        luc::fixture::AnyInstance::Exact(i) => certify(&i),
+        luc::fixture::AnyInstance::Float(i) => certify(&i),
+    }
+}
+
+use luc::certificate::OutputFormat;
+
+fn certify<S: luc::num::Scalar>(inst: &luc::mdp::Instance<S>) {
+    let settings = luc::theory::Settings::default();
+    if let Ok(report) = luc::certificate::certify(inst, &settings) {
+        for format in [OutputFormat::Markdown, OutputFormat::Json] {
+            let _ = luc::certificate::render(inst, &report, format);
+        }
+    }
+}
+
+/// `luc verify CERT`: the `luc-lp-certificate/1` reader, then the exact re-check.
+pub fn lp_certificate(data: &[u8]) {
+    let Ok(cert) = serde_json::from_slice::<luc::solve::lp::LpCertificate>(data) else {
+        return;
+    };
+    let _ = luc::solve::lp::verify(&cert, luc::solve::lp::VERIFY_TOLERANCE);
+}
+
+/// `luc dataset` and the deep commands' `--dataset FILE`: the D4RL / Minari HDF5 reader, with
+/// every optional array.
+pub fn hdf5(data: &[u8]) {
+    let opts = luc::data::h5::ReadOptions::ALL;
+    let _ = luc::data::h5::read_d4rl_bytes(data.to_vec(), "fuzz.hdf5", opts);
+}
+
+/// `luc certify`, `luc eval`, `luc bench`: the `luc-agent/1` safetensors checkpoint reader,
+/// tensors loaded on the CPU.
+#[cfg(feature = "deep")]
+pub fn safetensors(data: &[u8]) {
+    let _ =
+        luc::deep::checkpoint::load_checkpoint_bytes(data, "fuzz.safetensors", tch::Device::Cpu);
+}
