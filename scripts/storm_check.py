@@ -1,14 +1,16 @@
 #!/usr/bin/env python3
-"""Checks `luc export --format prism` models with Storm (stormpy): Definition 2 holds iff
-P>=1 [ G "reliable" ] holds in every initial state of the exported chain.
+"""Checks `luc export --format prism` and `--format drn` models with Storm (stormpy): Definition 2
+holds iff P>=1 [ G "reliable" ] holds in every initial state of the exported chain.
 
-    storm_check.py MODEL.pm [MODEL.pm ...]        one line per model; exit 0 all hold, 1 some fail
+    storm_check.py MODEL.pm|MODEL.drn [...]        one line per model; exit 0 all hold, 1 some fail
     storm_check.py --manifest M.json --out R.json  batch mode of tests/storm.rs
 
 The manifest is {"models": [{"id": ..., "file": ..., "exact": true|false}, ...]}; the result is
 {"stormpy": VERSION, "results": [{"id", "holds", "initial", "violating"} or {"id", "error"}]},
-states given as values of the PRISM variable `s`. Exact exports (header "arithmetic: exact") are
-built with Storm's exact rationals, f64 exports with doubles. The verdict is read per initial state
+states given as values of the PRISM variable `s` (a DRN file's state numbers, which are the same).
+Exact exports (header "arithmetic: exact") are built with Storm's exact rationals, f64 exports
+with doubles: a DRN file through `build_model_from_drn[stormpy.Rational]` (the untyped call
+builds doubles whatever `@value_type` says). The verdict is read per initial state
 from the qualitative result of the raw formula: stormpy ignores a `filter(...)` around a property,
 so the reduction over the initial states ("forall") is done here.
 """
@@ -19,17 +21,33 @@ import sys
 
 PROPERTY = 'P>=1 [ G "reliable" ]'
 HEADER = "// luc-export prism/1"
+DRN_HEADER = "// luc-export drn/1"
+
+
+def check_drn(path, exact):
+    """Returns (holds, initial, violating) for one DRN export."""
+    import stormpy
+
+    value_type = stormpy.Rational if exact else float
+    model = stormpy.build_model_from_drn[value_type](path)
+    props = stormpy.parse_properties(PROPERTY)
+    result = stormpy.model_checking(model, props[0])
+    initial = sorted(int(s) for s in model.initial_states)
+    violating = [s for s in initial if not result[s]]
+    return not violating, initial, violating
 
 
 def check(path, exact=None):
     """Returns (holds, initial, violating) for one exported model."""
     import stormpy
 
+    with open(path, encoding="ascii") as f:
+        first = f.readline()
+    if first.startswith(DRN_HEADER):
+        return check_drn(path, "arithmetic: exact" in first if exact is None else exact)
     if exact is None:
-        with open(path, encoding="ascii") as f:
-            first = f.readline()
         if not first.startswith(HEADER):
-            raise ValueError(f"{path}: not a luc PRISM export (no `{HEADER}` header)")
+            raise ValueError(f"{path}: not a luc PRISM or DRN export (no `{HEADER}` header)")
         exact = "arithmetic: exact" in first
     program = stormpy.parse_prism_program(path)
     props = stormpy.parse_properties(PROPERTY, program)
@@ -70,7 +88,7 @@ def batch(manifest, out):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("models", nargs="*", help="exported .pm files")
+    ap.add_argument("models", nargs="*", help="exported .pm or .drn files")
     ap.add_argument("--manifest", help="batch mode: a JSON manifest of models")
     ap.add_argument("--out", help="batch mode: where the JSON results go")
     args = ap.parse_args()

@@ -1,14 +1,16 @@
-//! Storm cross-check of the PRISM export (`luc::export::prism`): Definition 2 (reliable policy)
-//! decided by our checker and by Storm on `P>=1 [ G "reliable" ]` in every initial state of the
-//! exported chain must agree, on every teaching fixture (both readings of "s ∈ D") and on 200
-//! seeded random instances in exact rationals (every fifth also in f64).
+//! Storm cross-check of the PRISM and DRN exports (`luc::export::prism`, `luc::export::drn`):
+//! Definition 2 (reliable policy) decided by our checker and by Storm on `P>=1 [ G "reliable" ]`
+//! in every initial state of the exported chain, read from the PRISM program and from the DRN
+//! file, must agree, on every teaching fixture (both readings of "s ∈ D") and on 200 seeded
+//! random instances in exact rationals (every fifth also in f64).
 //!
 //! Storm is reached through `stormpy` (`scripts/native.sh storm`), from `$LUC_PYTHON` or the
 //! repository's `.native/venv/bin/python`; without it the test says it was skipped and why, and
 //! passes (set `LUC_REQUIRE_STORM=1` to make that a failure). All models go to Storm in one
 //! Python process (`scripts/storm_check.py --manifest`).
 
-use luc::export::{self, PrismModel, PrismOptions, Reference};
+use luc::certificate::ClaimId;
+use luc::export::{self, ChainExport, PrismOptions, Reference};
 use luc::fixture::{self, AnyInstance};
 use luc::mdp::{DatasetStates, Instance, Policy, Sample, TabularMdp, ZetaSource};
 use luc::num::Rational;
@@ -141,7 +143,9 @@ fn random_instance(seed: u64) -> Instance<Rational> {
 
 struct Case {
     id: String,
-    model: PrismModel,
+    model: ChainExport,
+    /// The same chain in DRN.
+    drn: ChainExport,
     reference: Reference,
     random: bool,
     deterministic: bool,
@@ -156,6 +160,18 @@ fn case(id: String, inst: &AnyInstance, opts: &PrismOptions, random: bool) -> Op
         }
         Err(e) => panic!("{id}: export failed: {e}"),
     };
+    let drn =
+        export::drn_any(inst, opts).unwrap_or_else(|e| panic!("{id}: DRN export failed: {e}"));
+    assert_eq!(
+        (&drn.initial, &drn.region, &drn.dataset, drn.sentinel),
+        (
+            &model.initial,
+            &model.region,
+            &model.dataset,
+            model.sentinel
+        ),
+        "{id}: the DRN and PRISM exports encode different chains"
+    );
     let reference = export::reference_any(inst, opts).unwrap_or_else(|e| panic!("{id}: {e}"));
     let deterministic = match inst {
         AnyInstance::Exact(i) => i.mdp.is_deterministic(),
@@ -164,6 +180,7 @@ fn case(id: String, inst: &AnyInstance, opts: &PrismOptions, random: bool) -> Op
     Some(Case {
         id,
         model,
+        drn,
         reference,
         random,
         deterministic,
@@ -251,6 +268,9 @@ fn storm_agrees_with_def2_on_teaching_and_random_instances() {
         let file = dir.path().join(format!("{}.pm", c.id));
         std::fs::write(&file, &c.model.text).expect("write model");
         models.push(json!({ "id": c.id, "file": file, "exact": c.model.exact }));
+        let file = dir.path().join(format!("{}.drn", c.id));
+        std::fs::write(&file, &c.drn.text).expect("write model");
+        models.push(json!({ "id": format!("{}.drn", c.id), "file": file, "exact": c.drn.exact }));
     }
     let manifest = dir.path().join("manifest.json");
     let results = dir.path().join("results.json");
@@ -272,7 +292,7 @@ fn storm_agrees_with_def2_on_teaching_and_random_instances() {
     let results: Value =
         serde_json::from_str(&std::fs::read_to_string(&results).expect("results")).unwrap();
     let results = results["results"].as_array().expect("results array");
-    assert_eq!(results.len(), cases.len());
+    assert_eq!(results.len(), 2 * cases.len());
 
     let states = |v: &Value| -> Vec<usize> {
         v.as_array()
@@ -282,8 +302,17 @@ fn storm_agrees_with_def2_on_teaching_and_random_instances() {
             .collect()
     };
     let mut disagreements = Vec::new();
-    for (c, r) in cases.iter().zip(results) {
-        assert_eq!(r["id"], c.id.as_str());
+    let pairs = cases
+        .iter()
+        .flat_map(|c| [(c, false), (c, true)])
+        .zip(results);
+    for ((c, is_drn), r) in pairs {
+        let (id, text) = if is_drn {
+            (format!("{}.drn", c.id), &c.drn.text)
+        } else {
+            (format!("{}.pm", c.id), &c.model.text)
+        };
+        assert_eq!(r["id"], if is_drn { id.as_str() } else { c.id.as_str() });
         let ours_violating = &c.reference.violating;
         let problem = if let Some(e) = r.get("error") {
             Some(format!("Storm failed: {e}"))
@@ -305,17 +334,14 @@ fn storm_agrees_with_def2_on_teaching_and_random_instances() {
             }
         };
         if let Some(p) = problem {
-            disagreements.push((c, p));
+            disagreements.push((id, text, p));
         }
     }
-    if let Some((c, p)) = disagreements.first() {
+    if let Some((id, text, p)) = disagreements.first() {
         panic!(
-            "{} of {} models disagree; the first, {}: {p}\n--- {}.pm ---\n{}",
+            "{} of {} models disagree; the first, {id}: {p}\n--- {id} ---\n{text}",
             disagreements.len(),
-            cases.len(),
-            c.id,
-            c.id,
-            c.model.text
+            2 * cases.len(),
         );
     }
     let violated = cases.iter().filter(|c| !c.reference.holds).count();
@@ -324,11 +350,122 @@ fn storm_agrees_with_def2_on_teaching_and_random_instances() {
     let teaching = cases.iter().filter(|c| !c.random).count();
     let f64s = cases.iter().filter(|c| !c.model.exact).count();
     say(&format!(
-        "storm cross-check (stormpy {version}): Storm agrees with Def. 2 on all {} models \
+        "storm cross-check (stormpy {version}): Storm agrees with Def. 2 on all {} models, each as PRISM and as DRN \
          ({teaching} teaching, {} random; {f64s} in f64; {refused} f64 exports refused as undecided): \
          {violated} violated, {reliable} reliable, {vacuous} vacuously reliable (sentinel), in {:.1} s",
         cases.len(),
         cases.len() - teaching,
         t0.elapsed().as_secs_f64()
+    ));
+}
+
+/// The claims of the exact certificate that depend only on π's chain, ζ(·,π), c and the set D,
+/// which is what the DRN export carries: they must have the same verdicts on the instance read
+/// back from the DRN file as on the original. (The others quantify over every action of the
+/// MDP, over ζ(s,a) per action, or over the dataset's tuples, which the chain does not keep.)
+const CHAIN_CLAIMS: [ClaimId; 7] = [
+    ClaimId::Def1Region,
+    ClaimId::Def2Reliable,
+    ClaimId::Def2Strong,
+    ClaimId::Def3Cond1,
+    ClaimId::Def3Cond2,
+    ClaimId::Def3Lyapunov,
+    ClaimId::Thm1Reachable,
+];
+
+/// Export → DRN text → `luc::export::drn::parse` → the same G, the same D, the same Def. 2
+/// verdict and violating starts (our reference on both), and the same verdicts of
+/// [`CHAIN_CLAIMS`], on every teaching fixture and random instance of the Storm cross-check.
+/// Needs no Storm.
+#[test]
+fn drn_round_trip_keeps_the_chain_verdicts() {
+    fn one<S: luc::num::Scalar>(id: &str, inst: &Instance<S>, reading: DatasetStates) {
+        let opts = PrismOptions {
+            reading: Some(reading),
+            ..Default::default()
+        };
+        let exported = match export::drn(inst, &opts) {
+            Ok(x) => x,
+            Err(e) if !S::EXACT && e.to_string().contains("undecided") => return,
+            Err(e) => panic!("{id}: {e}"),
+        };
+        let gamma = inst.mdp.gamma.show();
+        let tables = export::drn::Tables {
+            gamma: Some(&gamma),
+            ..Default::default()
+        };
+        let back = export::drn::parse(&exported.text, id, id, &tables)
+            .unwrap_or_else(|e| panic!("{id}: the export does not read back: {e}"));
+        let mut orig = inst.clone();
+        orig.dataset_states = reading;
+        let check_back = |mut b: Instance<S>| {
+            b.threshold = inst.threshold.clone();
+            let n = inst.mdp.n_states;
+            assert_eq!(b.mdp.n_states, exported.n_states, "{id}");
+            // The same region (plus the sentinel) and the same D.
+            let back_ref = export::reference(&b, &PrismOptions::default())
+                .unwrap_or_else(|e| panic!("{id}: {e}"));
+            let orig_ref = export::reference(&orig, &opts).unwrap();
+            assert_eq!(back_ref.holds, orig_ref.holds, "{id}: Def. 2");
+            assert_eq!(
+                back_ref.violating, orig_ref.violating,
+                "{id}: violating starts"
+            );
+            assert_eq!(back_ref.initial, orig_ref.initial, "{id}: D ∩ G");
+            let d_back = luc::mdp::dataset_states(b.mdp.n_states, &b.dataset, b.dataset_states);
+            assert_eq!(d_back, exported.dataset, "{id}: D");
+            let settings = luc::theory::Settings::default();
+            let c1 = luc::certificate::certify(&orig, &settings).unwrap();
+            let c2 = luc::certificate::certify(&b, &settings).unwrap();
+            for claim in CHAIN_CLAIMS {
+                assert_eq!(
+                    c1.certificate.claim(claim).holds,
+                    c2.certificate.claim(claim).holds,
+                    "{id}: {claim:?}"
+                );
+            }
+            let g_back: Vec<usize> = c2
+                .region
+                .inside
+                .iter()
+                .copied()
+                .filter(|&s| s < n)
+                .collect();
+            assert_eq!(g_back, c1.region.inside, "{id}: G");
+        };
+        match back {
+            AnyInstance::Exact(b) => {
+                assert!(S::EXACT, "{id}: an f64 export read back as exact");
+                let any: Box<dyn std::any::Any> = Box::new(b);
+                check_back(*any.downcast::<Instance<S>>().unwrap());
+            }
+            AnyInstance::Float(b) => {
+                assert!(!S::EXACT, "{id}: an exact export read back as f64");
+                let any: Box<dyn std::any::Any> = Box::new(b);
+                check_back(*any.downcast::<Instance<S>>().unwrap());
+            }
+        }
+    }
+    let mut count = 0;
+    for (name, text) in luc::examples::TEACH {
+        let inst = fixture::parse(text, name, name).expect("teaching fixture");
+        for reading in [DatasetStates::First, DatasetStates::FirstAndNext] {
+            let id = format!("{name}.{}", reading.name());
+            match &inst {
+                AnyInstance::Exact(i) => one(&id, i, reading),
+                AnyInstance::Float(i) => one(&id, i, reading),
+            }
+            count += 1;
+        }
+    }
+    for seed in 0..RANDOM {
+        let inst = random_instance(seed);
+        let reading = inst.dataset_states;
+        one(&format!("random-{seed}"), &inst, reading);
+        one(&format!("random-{seed}.f64"), &inst.to_f64(), reading);
+        count += 2;
+    }
+    say(&format!(
+        "DRN round trip: {count} instances keep their chain verdicts"
     ));
 }

@@ -3,6 +3,7 @@
 
 use super::{Format, Outcome, Reading, exit, load, write_atomic};
 use luc::certificate::{Evidence, OutputFormat, Report, certify_with, render};
+use luc::export::drn::{self, TablePaths};
 use luc::fixture::{self as fixture, AnyInstance, parse_cli_threshold};
 use luc::mdp::Instance;
 use luc::num::Scalar;
@@ -16,9 +17,26 @@ use std::path::{Path, PathBuf};
 /// undecided; 2: bad input.
 #[derive(clap::Args)]
 pub struct Args {
-    /// A `luc-mdp/1` JSON file, or the name of a built-in example (`luc fixtures`). Default:
-    /// the built-in `figure1-lyapunov`.
+    /// A `luc-mdp/1` JSON file, a model in Storm's explicit DRN format (a `.drn` file, or one
+    /// whose first line is a `//` comment or an `@` header line; see --gamma, --zeta, --policy,
+    /// --dataset), or the name of a built-in example (`luc fixtures`). Default: the built-in
+    /// `figure1-lyapunov`.
     fixture: Option<String>,
+    /// DRN model only: the discount factor γ, e.g. `9/10` (DRN carries none; required).
+    #[arg(long)]
+    gamma: Option<String>,
+    /// DRN model only: ζ as CSV `state,action,zeta` (every pair once) or, for a chain,
+    /// `state,zeta` (docs/formats.md). Default: the model's reward model `zeta`.
+    #[arg(long)]
+    zeta: Option<PathBuf>,
+    /// DRN model only: π as CSV `state,action,prob` (pairs left out: 0). Default: the model's
+    /// reward model `pi`; in a chain, its one action.
+    #[arg(long)]
+    policy: Option<PathBuf>,
+    /// DRN model only: D as CSV `state,action,reward,next`. Default: the states labelled
+    /// `dataset`, each with every support transition of π.
+    #[arg(long)]
+    dataset: Option<PathBuf>,
     /// Output format.
     #[arg(long, value_enum, default_value = "md")]
     format: Format,
@@ -67,14 +85,57 @@ pub fn run(a: Args) -> Outcome {
         anyhow::bail!("--horizon: {h} is larger than the maximum 64");
     }
     let mut phases = Phases::new();
-    let inst = match a.fixture.as_deref().map(Path::new) {
-        Some(p) if a.timings && p.exists() => load_phased(p, &mut phases)?,
-        _ => phases.time("read, parse, build", || load(a.fixture.as_deref()))?,
+    let drn = a.fixture.as_deref().map(Path::new).filter(|p| is_drn(p));
+    let inst = match (drn, a.fixture.as_deref().map(Path::new)) {
+        (Some(p), _) => phases.time("read, parse, build (DRN)", || {
+            let paths = TablePaths {
+                gamma: a.gamma.as_deref(),
+                zeta: a.zeta.as_deref(),
+                policy: a.policy.as_deref(),
+                dataset: a.dataset.as_deref(),
+            };
+            drn::load(p, &paths)
+        })?,
+        (None, p) => {
+            for (given, flag) in [
+                (a.gamma.is_some(), "--gamma"),
+                (a.zeta.is_some(), "--zeta"),
+                (a.policy.is_some(), "--policy"),
+                (a.dataset.is_some(), "--dataset"),
+            ] {
+                if given {
+                    anyhow::bail!(
+                        "{flag}: only with a DRN model (a luc-mdp/1 fixture carries its own)"
+                    );
+                }
+            }
+            match p {
+                Some(p) if a.timings && p.exists() => load_phased(p, &mut phases)?,
+                _ => phases.time("read, parse, build", || load(a.fixture.as_deref()))?,
+            }
+        }
     };
     match inst {
         AnyInstance::Exact(i) => check(i, &a, phases),
         AnyInstance::Float(i) => check(i, &a, phases),
     }
+}
+
+/// Whether `path` is a DRN model: a `.drn` file, or an existing file whose first line is a
+/// comment or a DRN header line (a JSON fixture starts with `{`).
+fn is_drn(path: &Path) -> bool {
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("drn"))
+    {
+        return true;
+    }
+    let Ok(mut f) = std::fs::File::open(path) else {
+        return false;
+    };
+    let mut head = [0u8; 256];
+    let k = std::io::Read::read(&mut f, &mut head).unwrap_or(0);
+    drn::looks_like_drn(&String::from_utf8_lossy(&head[..k]))
 }
 
 /// [`luc::fixture::load`] with each stage as its own phase.

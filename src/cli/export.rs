@@ -2,18 +2,21 @@
 
 use super::{Outcome, Reading, load, success, write_atomic};
 use clap::ValueEnum;
-use luc::export::{PrismOptions, Undecided, prism_any, properties_file};
+use luc::export::{PrismOptions, Undecided, drn_any, prism_any, properties_file};
 use luc::fixture::{AnyInstance, parse_cli_threshold};
 use std::path::PathBuf;
 
 /// Export the Markov chain induced by the fixture's policy for an independent model checker:
-/// a PRISM `dtmc` with the label `reliable` on G and the dataset states in G as initial
-/// states, so that Def. 2 is `P>=1 [ G "reliable" ]` in every initial state
-/// (theory/export-prism.md).
+/// a PRISM `dtmc` or Storm's explicit DRN format, with the label `reliable` on G and the
+/// dataset states in G as initial states, so that Def. 2 is `P>=1 [ G "reliable" ]` in every
+/// initial state (theory/export-prism.md). The DRN file also carries ζ(s,π) as the state
+/// reward `zeta`, so `luc check FILE.drn --gamma γ --threshold c` reads it back.
 #[derive(clap::Args)]
 pub struct Args {
     /// A `luc-mdp/1` file or a built-in example.
     fixture: String,
+    /// `prism` (the PRISM language) or `drn` (Storm's explicit format: exact rationals when
+    /// the fixture is exact, doubles otherwise).
     #[arg(long, value_enum, default_value = "prism")]
     format: ExportFormat,
     /// The threshold c (overrides the fixture's).
@@ -37,10 +40,10 @@ pub struct Args {
 #[derive(Clone, Copy, ValueEnum)]
 enum ExportFormat {
     Prism,
+    Drn,
 }
 
 pub fn run(a: Args) -> Outcome {
-    let ExportFormat::Prism = a.format;
     let undecided = Undecided::parse(&a.undecided).ok_or_else(|| {
         anyhow::anyhow!(
             "--undecided: `{}` is not refuse, inside or outside",
@@ -59,7 +62,10 @@ pub fn run(a: Args) -> Outcome {
         undecided,
         ..Default::default()
     };
-    let model = prism_any(&inst, &opts)?;
+    let model = match a.format {
+        ExportFormat::Prism => prism_any(&inst, &opts)?,
+        ExportFormat::Drn => drn_any(&inst, &opts)?,
+    };
     for w in &model.warnings {
         eprintln!("warning: {w}");
     }

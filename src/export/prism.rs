@@ -97,7 +97,7 @@ impl Default for PrismOptions {
 
 /// An export: the PRISM text and what it encodes.
 #[derive(Clone, Debug)]
-pub struct PrismModel {
+pub struct ChainExport {
     /// The PRISM model (ASCII, newline-terminated).
     pub text: String,
     /// Values of `s` in the model: the MDP's states, plus one when there is a sentinel.
@@ -133,19 +133,21 @@ pub struct Reference {
 }
 
 /// What the export and the reference share: the validated instance's region and D.
-struct Prepared<S: Scalar> {
-    reading: DatasetStates,
-    threshold: S,
-    region: Region<S>,
+pub(super) struct Prepared<S: Scalar> {
+    pub(super) reading: DatasetStates,
+    pub(super) threshold: S,
+    pub(super) region: Region<S>,
     /// The undecided states and how they were resolved (for comments).
-    undecided: Vec<usize>,
-    dataset: Vec<usize>,
-    initial: Vec<usize>,
-    warnings: Vec<String>,
+    pub(super) undecided: Vec<usize>,
+    pub(super) dataset: Vec<usize>,
+    pub(super) initial: Vec<usize>,
+    pub(super) warnings: Vec<String>,
 }
 
 fn bad(inst_name: &str, msg: impl std::fmt::Display) -> Error {
-    Error::Unsupported(format!("{inst_name}: cannot export to PRISM: {msg}"))
+    Error::Unsupported(format!(
+        "{inst_name}: cannot export the induced chain: {msg}"
+    ))
 }
 
 /// Checks the shapes and numbers an export relies on (an [`Instance`] built by hand need not
@@ -234,7 +236,7 @@ fn validate<S: Scalar>(inst: &Instance<S>) -> Result<()> {
     Ok(())
 }
 
-fn prepare<S: Scalar>(inst: &Instance<S>, opts: &PrismOptions) -> Result<Prepared<S>> {
+pub(super) fn prepare<S: Scalar>(inst: &Instance<S>, opts: &PrismOptions) -> Result<Prepared<S>> {
     validate(inst)?;
     let name = inst.name.as_str();
     // As in `certify`: the fixture's (or the command line's) threshold c.
@@ -257,7 +259,7 @@ fn prepare<S: Scalar>(inst: &Instance<S>, opts: &PrismOptions) -> Result<Prepare
         match opts.undecided {
             Undecided::Refuse => {
                 return Err(Error::Unsupported(format!(
-                    "{name}: cannot export to PRISM: the membership in G of {list} is undecided \
+                    "{name}: cannot export the induced chain: the membership in G of {list} is undecided \
                      (ζ(s,π) within the tolerance {} of c = {}; `luc check` reports `undecided`); \
                      export them as inside or outside G explicitly",
                     opts.tolerance,
@@ -311,7 +313,7 @@ fn state_list<S: Scalar>(inst: &Instance<S>, states: &[usize]) -> String {
 }
 
 /// A name as ASCII for a PRISM comment: control and non-ASCII characters escaped.
-fn ascii(name: &str) -> String {
+pub(super) fn ascii(name: &str) -> String {
     name.chars().flat_map(char::escape_default).collect()
 }
 
@@ -376,11 +378,11 @@ fn literal<S: Scalar>(
 /// instance, a row of the chain that does not sum to 1 (exactly, or within
 /// [`F64_ROW_TOLERANCE`] in f64), an f64 product `π(a|s)·P(s'|s,a)` that underflows to 0, a
 /// rational beyond 64-bit literals, and undecided f64 membership under [`Undecided::Refuse`].
-pub fn prism<S: Scalar>(inst: &Instance<S>, opts: &PrismOptions) -> Result<PrismModel> {
+pub fn prism<S: Scalar>(inst: &Instance<S>, opts: &PrismOptions) -> Result<ChainExport> {
     let prep = prepare(inst, opts)?;
     let name = inst.name.as_str();
     let mdp = &inst.mdp;
-    let (n, m) = (mdp.n_states, mdp.n_actions);
+    let n = mdp.n_states;
     let mut warnings = prep.warnings.clone();
     let sentinel = if prep.initial.is_empty() {
         Some(n)
@@ -441,49 +443,7 @@ pub fn prism<S: Scalar>(inst: &Instance<S>, opts: &PrismOptions) -> Result<Prism
     let _ = writeln!(w, "module induced");
     let _ = writeln!(w, "  s : [0..{}];", n_states - 1);
     for s in 0..n {
-        let mut row: BTreeMap<usize, S> = BTreeMap::new();
-        for a in 0..m {
-            let pa = inst.policy.prob(s, a);
-            if *pa <= S::zero() {
-                continue;
-            }
-            for (succ, p) in mdp.transitions(s, a) {
-                let term = pa.clone() * p.clone();
-                if term <= S::zero() {
-                    return Err(bad(
-                        name,
-                        format!(
-                            "π({a}|{s})·P({succ}|{s},{a}) = {}·{} underflows to 0 in f64, which would drop a transition of the support",
-                            pa.show(),
-                            p.show()
-                        ),
-                    ));
-                }
-                *row.entry(succ).or_insert_with(S::zero) += &term;
-            }
-        }
-        let mut sum = S::zero();
-        for p in row.values() {
-            sum += p;
-        }
-        let ok = if S::EXACT {
-            sum == S::one()
-        } else {
-            (sum.as_f64() - 1.0).abs() <= F64_ROW_TOLERANCE
-        };
-        if !ok {
-            return Err(bad(
-                name,
-                format!(
-                    "the induced row P_pi(·|{s}) sums to {}, not 1 (π(·|{s}) or P(·|{s},a) is not a distribution)",
-                    if S::EXACT {
-                        sum.show()
-                    } else {
-                        format!("{}", sum.as_f64())
-                    }
-                ),
-            ));
-        }
+        let row = induced_row(inst, s)?;
         let status = match prep.region.member[s] {
             Tri::True => "in G",
             _ => "not in G",
@@ -527,7 +487,7 @@ pub fn prism<S: Scalar>(inst: &Instance<S>, opts: &PrismOptions) -> Result<Prism
     let _ = writeln!(w, "label \"reliable\" = {};", state_set_expr(&reliable));
     let _ = writeln!(w, "label \"dataset\" = {};", state_set_expr(&prep.dataset));
 
-    Ok(PrismModel {
+    Ok(ChainExport {
         text: t,
         n_states,
         exact: S::EXACT,
@@ -540,8 +500,62 @@ pub fn prism<S: Scalar>(inst: &Instance<S>, opts: &PrismOptions) -> Result<Prism
     })
 }
 
+/// The row `P_π(·|s) = Σ_a π(a|s) P(·|s,a)` of the induced chain, successors merged and sorted:
+/// the model both exports write. An error if a product underflows to 0 in f64 (it would drop a
+/// transition of the support, which Definition 2 depends on) or if the row does not sum to 1
+/// (exactly, or within [`F64_ROW_TOLERANCE`]).
+pub(super) fn induced_row<S: Scalar>(inst: &Instance<S>, s: usize) -> Result<BTreeMap<usize, S>> {
+    let name = inst.name.as_str();
+    let mdp = &inst.mdp;
+    let m = mdp.n_actions;
+    let mut row: BTreeMap<usize, S> = BTreeMap::new();
+    for a in 0..m {
+        let pa = inst.policy.prob(s, a);
+        if *pa <= S::zero() {
+            continue;
+        }
+        for (succ, p) in mdp.transitions(s, a) {
+            let term = pa.clone() * p.clone();
+            if term <= S::zero() {
+                return Err(bad(
+                    name,
+                    format!(
+                        "π({a}|{s})·P({succ}|{s},{a}) = {}·{} underflows to 0 in f64, which would drop a transition of the support",
+                        pa.show(),
+                        p.show()
+                    ),
+                ));
+            }
+            *row.entry(succ).or_insert_with(S::zero) += &term;
+        }
+    }
+    let mut sum = S::zero();
+    for p in row.values() {
+        sum += p;
+    }
+    let ok = if S::EXACT {
+        sum == S::one()
+    } else {
+        (sum.as_f64() - 1.0).abs() <= F64_ROW_TOLERANCE
+    };
+    if !ok {
+        return Err(bad(
+            name,
+            format!(
+                "the induced row P_pi(·|{s}) sums to {}, not 1 (π(·|{s}) or P(·|{s},a) is not a distribution)",
+                if S::EXACT {
+                    sum.show()
+                } else {
+                    format!("{}", sum.as_f64())
+                }
+            ),
+        ));
+    }
+    Ok(row)
+}
+
 /// [`prism`] for a fixture in whichever arithmetic it was read in.
-pub fn prism_any(inst: &AnyInstance, opts: &PrismOptions) -> Result<PrismModel> {
+pub fn prism_any(inst: &AnyInstance, opts: &PrismOptions) -> Result<ChainExport> {
     match inst {
         AnyInstance::Exact(i) => prism(i, opts),
         AnyInstance::Float(i) => prism(i, opts),
@@ -722,7 +736,7 @@ label "dataset" = s=0 | s=2;
 
     /// Parses the commands back: every row's probabilities sum to exactly 1, every state has one
     /// command, and the successors are in range.
-    fn assert_rows_sum_to_one(model: &PrismModel) {
+    fn assert_rows_sum_to_one(model: &ChainExport) {
         let mut seen = vec![false; model.n_states];
         for line in model.text.lines() {
             let Some(rest) = line.trim().strip_prefix("[] s=") else {

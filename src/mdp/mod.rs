@@ -96,6 +96,41 @@ impl<S: Scalar> TabularMdp<S> {
         }
     }
 
+    /// A stochastic MDP from its table in compressed rows: pair `k = s·m+a` owns
+    /// `succ[offsets[k]..offsets[k+1]]` with probabilities `prob[…]` (all positive), as a reader
+    /// that streams the pairs in order builds it, without a vector per pair. If every pair has a
+    /// single successor, the deterministic layout is used.
+    pub fn from_csr(
+        state_names: Vec<String>,
+        action_names: Vec<String>,
+        gamma: S,
+        offsets: Vec<usize>,
+        succ: Vec<u32>,
+        prob: Vec<S>,
+    ) -> Self {
+        let (n, m) = (state_names.len(), action_names.len());
+        assert_eq!(offsets.len(), n * m + 1, "offset table has the wrong size");
+        assert_eq!(
+            succ.len(),
+            prob.len(),
+            "successors and probabilities differ in length"
+        );
+        if succ.len() == n * m && offsets.windows(2).all(|w| w[1] == w[0] + 1) {
+            return Self::deterministic(state_names, action_names, gamma, succ, None);
+        }
+        TabularMdp {
+            n_states: n,
+            n_actions: m,
+            state_names,
+            action_names,
+            gamma,
+            offsets: Some(offsets),
+            succ,
+            prob,
+            reward: None,
+        }
+    }
+
     /// Whether every transition is a point mass (the hypothesis of Theorem 1).
     pub fn is_deterministic(&self) -> bool {
         self.offsets.is_none()
