@@ -834,7 +834,7 @@ fn parse_body<'t, S: Scalar>(
 
     // ζ
     let (zeta, zeta_from) = match (tables.zeta, want_zeta) {
-        (Some(t), _) => (zeta_table::<S>(t, n, m)?, format!("ζ from {}", t.file)),
+        (Some(t), _) => (zeta_table::<S>(t, &mdp)?, format!("ζ from {}", t.file)),
         (None, true) => {
             let z: Vec<S> = (0..n * m)
                 .map(|k| state_zeta[k / m].clone() + choice_zeta[k].clone())
@@ -1077,7 +1077,8 @@ impl<'a> Csv<'a> {
 }
 
 /// ζ: `state,action,zeta` (every pair exactly once) or, for one action, `state,zeta`.
-fn zeta_table<S: Scalar>(t: Table, n: usize, m: usize) -> Result<Vec<S>> {
+fn zeta_table<S: Scalar>(t: Table, mdp: &TabularMdp<S>) -> Result<Vec<S>> {
+    let (n, m) = (mdp.n_states, mdp.n_actions);
     let (mut csv, form) = Csv::open(t, &[&["state", "action", "zeta"], &["state", "zeta"]])?;
     if form == 1 && m != 1 {
         return Err(Error::invalid(
@@ -1088,13 +1089,13 @@ fn zeta_table<S: Scalar>(t: Table, n: usize, m: usize) -> Result<Vec<S>> {
             ),
         ));
     }
-    let names: Vec<String> = (0..m).map(|a| a.to_string()).collect();
+    let names = &mdp.action_names;
     let mut zeta: Vec<Option<S>> = vec![None; n * m];
     let mut cells = Vec::new();
     while let Some(ln) = csv.row(&mut cells)? {
         let s = csv.state(cells[0], n, ln, "state")?;
         let a = if form == 0 {
-            csv.action(cells[1], &names, ln)?
+            csv.action(cells[1], names, ln)?
         } else {
             0
         };
@@ -1178,4 +1179,176 @@ fn dataset_table<S: Scalar>(t: Table, mdp: &TabularMdp<S>) -> Result<Vec<Sample<
         out.push(Sample { s, a, r, next });
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MDP: &str = "// an MDP a Storm user brings\n@type: MDP\n@value_type: rational\n@reward_models\nzeta pi\n@nr_states\n2\n@nr_choices\n4\n@model\nstate 0 init dataset\n\taction go [1/2, 1]\n\t\t1 : 1\n\taction stay [0, 0]\n\t\t0 : 1\nstate 1\n\taction go [1, 1/2]\n\t\t0 : 1/2\n\t\t1 : 1/2\n\taction stay [1, 1/2]\n\t\t1 : 1\n";
+
+    fn tables() -> Tables<'static> {
+        Tables {
+            gamma: Some("9/10"),
+            ..Default::default()
+        }
+    }
+
+    fn err(text: &str, t: &Tables) -> String {
+        match parse(text, "m.drn", "m", t) {
+            Ok(_) => panic!("accepted:\n{text}"),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    #[test]
+    fn an_mdp_with_reward_models_reads_into_an_instance() {
+        let AnyInstance::Exact(i) = parse(MDP, "m.drn", "m", &tables()).unwrap() else {
+            panic!("not exact")
+        };
+        assert_eq!((i.mdp.n_states, i.mdp.n_actions), (2, 2));
+        assert_eq!(i.mdp.action_names, vec!["go", "stay"]);
+        assert_eq!(i.policy.probs[0], Rational::from_integer(1.into()));
+        assert_eq!(i.policy.probs[2], Rational::new(1.into(), 2.into()));
+        assert_eq!(i.zeta[0], Rational::new(1.into(), 2.into()));
+        assert_eq!(i.mdp.support(1, 0), &[0, 1]);
+        // D: the labelled state 0 with π's one support transition (go → 1).
+        assert_eq!(i.dataset.len(), 1);
+        assert_eq!(
+            (i.dataset[0].s, i.dataset[0].a, i.dataset[0].next),
+            (0, 0, 1)
+        );
+    }
+
+    #[test]
+    fn side_tables_override_the_reward_models() {
+        let zeta = "state,action,zeta\n0,go,0\n0,1,1\ns1,0,1/4\n1,stay,2\n";
+        let policy = "state,action,prob\n0,stay,1\n1,go,1\n";
+        let data = "state,action,reward,next\n1,0,1/2,0\n";
+        let t = Tables {
+            gamma: Some("0.9"),
+            zeta: Some(Table {
+                file: "z.csv",
+                text: zeta,
+            }),
+            policy: Some(Table {
+                file: "p.csv",
+                text: policy,
+            }),
+            dataset: Some(Table {
+                file: "d.csv",
+                text: data,
+            }),
+        };
+        let AnyInstance::Exact(i) = parse(MDP, "m.drn", "m", &t).unwrap() else {
+            panic!("not exact")
+        };
+        assert_eq!(i.zeta[2], Rational::new(1.into(), 4.into()));
+        assert_eq!(i.policy.probs[1], Rational::from_integer(1.into()));
+        assert_eq!(i.dataset.len(), 1);
+        assert_eq!(i.dataset[0].r, Rational::new(1.into(), 2.into()));
+    }
+
+    #[test]
+    fn bad_inputs_are_errors_naming_file_line_and_field() {
+        let t = tables();
+        let cases: &[(&str, &str)] = &[
+            (
+                "@type: MDP\n@nr_states\n1000000000000\n@model\n",
+                "line 3, nr_states",
+            ),
+            ("@type: CTMC\n", "line 1, @type"),
+            ("@type: DTMC\n@value_type: parametric\n", "@value_type"),
+            ("@type: DTMC\n@model\n", "@nr_states"),
+            (
+                "@type: DTMC\n@nr_states\n1\n@model\nstate 0\n\t\t3 : 1\n",
+                "line 6, transition target",
+            ),
+            (
+                "@type: DTMC\n@nr_states\n1\n@model\nstate 0\n\t\t0 : 1/2\n",
+                "sum to 0.5",
+            ),
+            (
+                "@type: DTMC\n@nr_states\n2\n@model\nstate 0\n\t\t0 : 1\n",
+                "declares 2 states",
+            ),
+            (
+                "@type: DTMC\n@nr_states\n2\n@model\nstate 1\n\t\t0 : 1\n",
+                "line 5, state id",
+            ),
+            (
+                "@type: DTMC\n@nr_states\n1\n@model\nstate 0\n\t\t0 : x\n",
+                "line 6, transition probability",
+            ),
+            (
+                "@type: DTMC\n@nr_states\n1\n@model\nstate 0\n\t\t0 1\n",
+                "target : probability",
+            ),
+            ("@type: DTMC\n@nr_states\n1\n@model\nstate 0\n", "deadlock"),
+            (
+                "@type: DTMC\n@nr_states\n1\n@model\nstate 0\n\t\t0 : 1\n",
+                "no ζ",
+            ),
+            ("@bogus\n", "line 1, header"),
+            ("", "@model"),
+        ];
+        for (text, want) in cases {
+            let e = err(text, &t);
+            assert!(e.starts_with("m.drn") || e.contains("m.drn"), "{e}");
+            assert!(e.contains(want), "{want:?} not in {e:?}");
+        }
+        let e = err(MDP, &Tables::default());
+        assert!(e.contains("--gamma"), "{e}");
+        let bad = Tables {
+            zeta: Some(Table {
+                file: "z.csv",
+                text: "state,action,zeta\n0,0,1\n",
+            }),
+            ..tables()
+        };
+        let e = err(MDP, &bad);
+        assert!(e.contains("z.csv") && e.contains("missing"), "{e}");
+        let bad = Tables {
+            zeta: Some(Table {
+                file: "z.csv",
+                text: "state,action,zeta\n0,7,1\n",
+            }),
+            ..tables()
+        };
+        let e = err(MDP, &bad);
+        assert!(e.contains("z.csv: line 2, action"), "{e}");
+        let mdp_uneven = MDP.replace("\taction stay [1, 1/2]\n\t\t1 : 1\n", "");
+        assert!(err(&mdp_uneven, &tables()).contains("same actions in every state"));
+    }
+
+    #[test]
+    fn garbage_never_panics() {
+        let t = tables();
+        let mut seed = 7u64;
+        let bytes: Vec<char> = "@state action 01:/[], \n\t-.".chars().collect();
+        for len in 0..400 {
+            let mut s = String::from("@type: DTMC\n@nr_states\n3\n@reward_models\nzeta\n@model\n");
+            for _ in 0..len {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                s.push(bytes[(seed >> 33) as usize % bytes.len()]);
+            }
+            let _ = parse(&s, "g.drn", "g", &t);
+            let _ = parse(&MDP[..len.min(MDP.len())], "g.drn", "g", &t);
+        }
+    }
+
+    #[test]
+    fn export_reads_back_on_every_teaching_fixture() {
+        for (name, text) in crate::examples::TEACH {
+            let inst = crate::fixture::parse(text, name, name).unwrap();
+            let Ok(model) = drn_any(&inst, &PrismOptions::default()) else {
+                continue;
+            };
+            assert!(model.text.starts_with(HEADER) && model.text.is_ascii());
+            let back = parse(&model.text, name, name, &tables()).unwrap();
+            assert_eq!(matches!(back, AnyInstance::Exact(_)), model.exact, "{name}");
+        }
+    }
 }
