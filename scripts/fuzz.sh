@@ -5,7 +5,7 @@
 #   scripts/fuzz.sh --all [SECONDS]      every target in turn
 #   scripts/fuzz.sh --brief              every target for 20 s (what CI runs)
 #
-# Targets: fixture, lp_certificate, hdf5 (default features) and safetensors (needs libtorch,
+# Targets: fixture, drn, lp_certificate, hdf5 (default features) and safetensors (needs libtorch,
 # the `deep` feature). Seeds come from fuzz/corpus/TARGET/, findings go to fuzz/out/TARGET/.
 # Exit 0 when the run found no crash and no hang, 1 when it did (the files are listed), 2 on a
 # usage error. cargo-afl and AFL++ come from `scripts/native.sh afl`.
@@ -17,7 +17,7 @@ export PATH="$ROOT/.native/afl/bin:$PATH"
 # A container has no CPU governor to set, no core-dump helper to disable and no core to pin.
 export AFL_SKIP_CPUFREQ=1 AFL_I_DONT_CARE_ABOUT_MISSING_CRASHES=1 AFL_NO_AFFINITY=1
 export AFL_NO_UI=1 AFL_QUIET=1
-TARGETS=(fixture lp_certificate hdf5 safetensors)
+TARGETS=(fixture drn lp_certificate hdf5 safetensors)
 
 usage() { echo "usage: scripts/fuzz.sh TARGET|--all|--brief [SECONDS]  (targets: ${TARGETS[*]})" >&2; exit 2; }
 [ $# -ge 1 ] || usage

@@ -53,6 +53,11 @@ fn fixture_corpus() {
 }
 
 #[test]
+fn drn_corpus() {
+    replay("drn", targets::drn);
+}
+
+#[test]
 fn lp_certificate_corpus() {
     replay("lp_certificate", targets::lp_certificate);
 }

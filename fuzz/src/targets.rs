@@ -18,6 +18,36 @@ pub fn fixture(data: &[u8]) {
     }
 }
 
+/// `luc check MODEL.drn --gamma 9/10 [--zeta Z.csv] [--policy P.csv] [--dataset D.csv]`: the DRN
+/// reader and its CSV side tables, then the certificate. The input is the DRN text, then, after
+/// each line `%%`, the ζ, π and D tables in turn (absent ones fall back to the file's reward
+/// models and labels, as on the command line).
+pub fn drn(data: &[u8]) {
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
+    let mut parts = text.split("\n%%\n");
+    let model = parts.next().unwrap_or_default();
+    let mut table = |file| {
+        parts
+            .next()
+            .map(|text| luc::export::drn::Table { file, text })
+    };
+    let tables = luc::export::drn::Tables {
+        gamma: Some("9/10"),
+        zeta: table("zeta.csv"),
+        policy: table("policy.csv"),
+        dataset: table("dataset.csv"),
+    };
+    let Ok(inst) = luc::export::drn::parse(model, "fuzz.drn", "fuzz", &tables) else {
+        return;
+    };
+    match inst {
+        luc::fixture::AnyInstance::Exact(i) => certify(&i),
+        luc::fixture::AnyInstance::Float(i) => certify(&i),
+    }
+}
+
 use luc::certificate::OutputFormat;
 
 fn certify<S: luc::num::Scalar>(inst: &luc::mdp::Instance<S>) {

@@ -230,14 +230,10 @@ pub struct TablePaths<'a> {
 
 /// Reads a DRN file and the side tables at `paths`.
 pub fn load(path: &Path, paths: &TablePaths) -> Result<AnyInstance> {
-    let text = std::fs::read_to_string(path).map_err(Error::io(path))?;
+    let text = crate::io::read_to_string_bounded(path)?;
     let read = |p: Option<&Path>| -> Result<Option<(String, String)>> {
-        p.map(|p| {
-            std::fs::read_to_string(p)
-                .map(|t| (p.display().to_string(), t))
-                .map_err(Error::io(p))
-        })
-        .transpose()
+        p.map(|p| crate::io::read_to_string_bounded(p).map(|t| (p.display().to_string(), t)))
+            .transpose()
     };
     let (zeta, policy, dataset) = (read(paths.zeta)?, read(paths.policy)?, read(paths.dataset)?);
     fn table(x: &Option<(String, String)>) -> Option<Table<'_>> {
