@@ -29,10 +29,18 @@ esac
 [[ "$secs" =~ ^[0-9]+$ ]] || usage
 command -v cargo-afl >/dev/null || { echo "error: cargo-afl not found: run scripts/native.sh afl" >&2; exit 2; }
 
-features=()
-[[ " ${want[*]} " == *" safetensors "* ]] && features=(--features deep)
-# The fuzz crate has its own Cargo.toml; luc's .cargo/config.toml (LIBTORCH) still applies.
-(cd fuzz && cargo afl build --release --quiet "${features[@]}")
+# The fuzz crate has its own Cargo.toml; luc's .cargo/config.toml (LIBTORCH) still applies. The
+# libtorch build of the safetensors target has a target folder of its own, so that the default
+# targets stay built without libtorch.
+bin_of() {
+  if [ "$1" = safetensors ]; then echo "fuzz/target/deep/release/$1"; else echo "fuzz/target/release/$1"; fi
+}
+if [[ " ${want[*]} " != " safetensors " ]]; then
+  (cd fuzz && cargo afl build --release --quiet)
+fi
+if [[ " ${want[*]} " == *" safetensors "* ]]; then
+  (cd fuzz && cargo afl build --release --quiet --features deep --target-dir target/deep --bin safetensors)
+fi
 
 found=0
 for t in "${want[@]}"; do
@@ -42,7 +50,7 @@ for t in "${want[@]}"; do
   # targets' own allocator (fuzz/src/bound.rs), so AFL's address-space limit is off.
   echo "fuzz: $t for ${secs} s" >&2
   cargo afl fuzz -i "fuzz/corpus/$t" -o "$out" -t 5000 -m none -V "$secs" \
-    -- "fuzz/target/release/$t" > "$out.log" 2>&1 || { cat "$out.log" >&2; exit 1; }
+    -- "$(bin_of "$t")" > "$out.log" 2>&1 || { cat "$out.log" >&2; exit 1; }
   stats="$out/default/fuzzer_stats"
   execs=$(awk -F' : ' '/^execs_done/ {print $2}' "$stats")
   paths=$(awk -F' : ' '/^corpus_count/ {print $2}' "$stats")
