@@ -49,6 +49,8 @@ for t in "${want[@]}"; do
   # -t: an input that runs past 5 s is a hang; -V: the run's length; the allocation bound is the
   # targets' own allocator (fuzz/src/bound.rs), so AFL's address-space limit is off.
   echo "fuzz: $t for ${secs} s" >&2
+  # luc's build script gives its own binaries an rpath to libtorch, not those of the fuzz crate.
+  [ "$t" = safetensors ] && export LD_LIBRARY_PATH="$(readlink -f .native/libtorch)/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
   cargo afl fuzz -i "fuzz/corpus/$t" -o "$out" -t 5000 -m none -V "$secs" \
     -- "$(bin_of "$t")" > "$out.log" 2>&1 || { cat "$out.log" >&2; exit 1; }
   stats="$out/default/fuzzer_stats"

@@ -2,10 +2,14 @@
 //! under a perturbation or an observation attack (`luc eval`, `luc bench`, the periodic
 //! evaluations of `luc train`).
 
+#[cfg(feature = "sim")]
 use super::agent::{Agent, step_seed};
+#[cfg(feature = "sim")]
 use crate::data;
+#[cfg(feature = "sim")]
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
+#[cfg(feature = "sim")]
 use tch::{Device, Kind, Tensor};
 
 /// Evaluation results.
