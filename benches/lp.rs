@@ -9,10 +9,16 @@
 //!   optimum the LP finds (the property suite checks they agree to 1e-7).
 //! - `certify`: both LPs (optimal and reliable), as `luc lp` runs them.
 //! - `verify`: the exact re-check of that certificate (`luc verify`).
+//! - `highs/solve`, `highs/certify`, `highs/verify` (feature `highs`): the same three runs with
+//!   `--solver highs`, at the same sizes.
+//!
+//! The instance as a fixture file for `luc lp` end to end (and, through `luc lp --mps`, for
+//! `scripts/bench_lp_highspy.py`): `LUC_LP_WRITE=N:FILE cargo bench --bench lp` writes the
+//! instance of size N to FILE and runs nothing else.
 
 use criterion::{BenchmarkId, Criterion};
 use luc::mdp::{DatasetStates, Instance, Policy, Sample, TabularMdp, ZetaSource};
-use luc::solve::lp::{LpSettings, Starts, certify_lp, verify};
+use luc::solve::lp::{LpSettings, SolverChoice, Starts, certify_lp, verify};
 use luc::solve::value_iteration;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -66,12 +72,25 @@ fn instance(n: usize) -> Instance<f64> {
 fn bench(c: &mut Criterion) {
     for n in SIZES {
         let inst = instance(n);
+        // clarabel for the groups that predate HiGHS (auto would switch at 1000 states).
         let plain = LpSettings {
             starts: Starts::All,
             reliable: false,
+            solver: SolverChoice::Clarabel,
             ..Default::default()
         };
-        let both = LpSettings::default();
+        let both = LpSettings {
+            solver: SolverChoice::Clarabel,
+            ..Default::default()
+        };
+        let plain_highs = LpSettings {
+            solver: SolverChoice::Highs,
+            ..plain.clone()
+        };
+        let both_highs = LpSettings {
+            solver: SolverChoice::Highs,
+            ..both.clone()
+        };
         let mut g = c.benchmark_group("lp");
         g.sample_size(10).measurement_time(Duration::from_secs(5));
         g.bench_with_input(BenchmarkId::new("solve", n), &n, |b, _| {
@@ -89,9 +108,36 @@ fn bench(c: &mut Criterion) {
         g.bench_with_input(BenchmarkId::new("verify", n), &n, |b, _| {
             b.iter(|| black_box(verify(&cert, 1e-7).unwrap()))
         });
+        if cfg!(feature = "highs") {
+            g.bench_with_input(BenchmarkId::new("highs/solve", n), &n, |b, _| {
+                b.iter(|| black_box(certify_lp(&inst, &plain_highs).unwrap()))
+            });
+            g.bench_with_input(BenchmarkId::new("highs/certify", n), &n, |b, _| {
+                b.iter(|| black_box(certify_lp(&inst, &both_highs).unwrap()))
+            });
+            let cert = certify_lp(&inst, &both_highs).unwrap();
+            assert!(verify(&cert, 1e-7).unwrap().accepted, "HiGHS, n = {n}");
+            g.bench_with_input(BenchmarkId::new("highs/verify", n), &n, |b, _| {
+                b.iter(|| black_box(verify(&cert, 1e-7).unwrap()))
+            });
+        }
         g.finish();
     }
 }
 
 criterion::criterion_group!(benches, bench);
-criterion::criterion_main!(benches);
+
+fn main() {
+    if let Ok(spec) = std::env::var("LUC_LP_WRITE") {
+        let (n, path) = spec.split_once(':').expect("LUC_LP_WRITE=N:FILE");
+        let n: usize = n
+            .parse()
+            .expect("LUC_LP_WRITE=N:FILE: N a number of states");
+        let json = serde_json::to_string(&luc::fixture::to_json(&instance(n))).unwrap();
+        std::fs::write(path, &json).expect("write fixture");
+        println!("wrote {path}: {:.1} MiB", json.len() as f64 / 1048576.0);
+        return;
+    }
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}

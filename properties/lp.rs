@@ -7,7 +7,10 @@
 //! * the reliable optimum is at most the unconstrained one, at least the return of every
 //!   deterministic policy that keeps all it reaches inside its own reliable region (brute force),
 //!   and the policy read off it keeps the agent in `W` with `ζ(s,π) ≤ c`, exactly;
-//! * a certificate with one dual value of a start state altered is rejected.
+//! * a certificate with one dual value of a start state altered is rejected;
+//! * (feature `highs`) HiGHS and clarabel agree on both LPs to 1e-7, both certificates verify,
+//!   on small instances and on random MDPs of a few hundred states, and an altered HiGHS
+//!   certificate is rejected.
 
 use crate::r#gen::{self as g, Shape};
 use luc::mdp::Instance;
@@ -213,4 +216,120 @@ fn a_solver_failure_is_an_error() {
     .unwrap_err()
     .to_string();
     assert!(err.contains("MaxIterations"), "{err}");
+}
+
+/// Both solvers on one instance: the optimal and the reliable optima agree to 1e-7, each
+/// certificate is accepted and records its solver, and an altered dual of the HiGHS certificate
+/// is rejected.
+#[cfg(feature = "highs")]
+fn solvers_agree(
+    inst: &Instance<impl luc::num::Scalar>,
+    starts: Starts,
+) -> Result<(), TestCaseError> {
+    use luc::solve::lp::{Solver, SolverChoice};
+    let with = |solver| LpSettings {
+        solver,
+        ..settings(starts, true)
+    };
+    let a = certify_lp(inst, &with(SolverChoice::Clarabel)).unwrap();
+    let b = certify_lp(inst, &with(SolverChoice::Highs)).unwrap();
+    prop_assert_eq!(a.optimal.solver, Solver::Clarabel);
+    prop_assert_eq!(b.optimal.solver, Solver::Highs);
+    prop_assert!(
+        (a.optimal.value - b.optimal.value).abs() <= 1e-7,
+        "optimal: clarabel {} vs HiGHS {}",
+        a.optimal.value,
+        b.optimal.value
+    );
+    prop_assert_eq!(a.reliable.is_some(), b.reliable.is_some());
+    if let (Some(ra), Some(rb)) = (&a.reliable, &b.reliable) {
+        prop_assert_eq!(rb.solver, Solver::Highs);
+        prop_assert!(
+            (ra.value - rb.value).abs() <= 1e-7,
+            "reliable: clarabel {} vs HiGHS {}",
+            ra.value,
+            rb.value
+        );
+    }
+    for cert in [&a, &b] {
+        let rep = verify(cert, 1e-7).unwrap();
+        prop_assert!(rep.accepted, "{rep:?}");
+    }
+    let mut bad: LpCertificate = b.clone();
+    let s = bad.optimal.starts[0];
+    bad.optimal.v.iter_mut().find(|e| e.0 == s).unwrap().1 += 0.01;
+    prop_assert!(
+        !verify(&bad, 1e-7).unwrap().accepted,
+        "altered HiGHS v({s}) accepted"
+    );
+    Ok(())
+}
+
+#[cfg(feature = "highs")]
+proptest! {
+    #![proptest_config(g::config("properties/regressions/lp.txt", 32))]
+
+    /// HiGHS and clarabel agree on both LPs of small instances and both certificates verify.
+    #[test]
+    fn highs_agrees_with_clarabel(case in g::instances(Shape::small().with_reward()), all in any::<bool>()) {
+        solvers_agree(&case.0, if all { Starts::All } else { Starts::Dataset })?;
+    }
+}
+
+/// A random MDP as `benches/lp.rs` builds them: `n` states × 4 actions, 2 uniformly random
+/// successors per pair, rewards and ζ on quarters, c = 3/4, γ = 9/10, every third state in
+/// the dataset.
+#[cfg(feature = "highs")]
+fn random_mdp(n: usize, seed: u64) -> Instance<f64> {
+    use luc::mdp::{DatasetStates, Policy, Sample, TabularMdp, ZetaSource};
+    use rand::{Rng, SeedableRng};
+    const M: usize = 4;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let quarter = |rng: &mut rand_chacha::ChaCha8Rng| rng.random_range(0..=4) as f64 / 4.0;
+    let reward: Vec<f64> = (0..n * M).map(|_| quarter(&mut rng)).collect();
+    let zeta: Vec<f64> = (0..n * M).map(|_| quarter(&mut rng)).collect();
+    let rows: Vec<Vec<(u32, f64)>> = (0..n * M)
+        .map(|_| {
+            let (a, b) = (rng.random_range(0..n) as u32, rng.random_range(0..n) as u32);
+            if a == b {
+                vec![(a, 1.0)]
+            } else {
+                vec![(a.min(b), 0.5), (a.max(b), 0.5)]
+            }
+        })
+        .collect();
+    let names = |p: &str, k: usize| (0..k).map(|i| format!("{p}{i}")).collect::<Vec<_>>();
+    let mdp = TabularMdp::stochastic(names("s", n), names("a", M), 0.9, rows, Some(reward));
+    let dataset = (0..n)
+        .step_by(3)
+        .map(|s| Sample {
+            s,
+            a: 0,
+            r: 0.0,
+            next: mdp.transitions(s, 0)[0].0,
+        })
+        .collect();
+    Instance {
+        name: format!("random-{n}-{seed}"),
+        description: String::new(),
+        policy: Policy::deterministic(M, &vec![0; n]),
+        mdp,
+        dataset,
+        zeta,
+        zeta_source: ZetaSource::Explicit,
+        threshold: Some(0.75),
+        horizon: None,
+        dataset_states: DatasetStates::First,
+        linear: None,
+    }
+}
+
+/// HiGHS and clarabel agree on random MDPs of a few hundred states (the size where `auto`
+/// switches solvers), both LPs, and both certificates verify.
+#[cfg(feature = "highs")]
+#[test]
+fn highs_agrees_with_clarabel_on_random_mdps() {
+    for (n, seed) in [(150, 1), (400, 2)] {
+        solvers_agree(&random_mdp(n, seed), Starts::Dataset).unwrap();
+    }
 }

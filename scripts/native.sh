@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# Installs the pinned native dependencies of the `sim` and `deep` features into the git-ignored
-# folder .native/ (idempotent: a component whose stamp file matches its pins is skipped).
+# Installs the pinned native dependencies of the `sim`, `deep` and `highs` features into the
+# git-ignored folder .native/ (idempotent: a component whose stamp file matches its pins is skipped).
 #
-#   scripts/native.sh [mujoco] [assets] [torch] [storm] [h5py]     (default: all five)
+#   scripts/native.sh [mujoco] [assets] [torch] [storm] [h5py] [cmake] [libclang] [highspy]
+#                                                                     (default: all eight)
 #
 # Pins (docs/native.md says why):
 #   MuJoCo 3.17.0  — mujoco-rs =7.0.0 is built for exactly this version; the shared library
@@ -16,6 +17,14 @@
 #   h5py 3.16.0    — the reference HDF5 implementation (libhdf5 inside the wheel) for the interop
 #                    tests of luc's D4RL reader and writer (tests/h5py_interop.rs); luc itself
 #                    reads and writes HDF5 in pure Rust (hdf5-pure) and needs no libhdf5.
+#   cmake 3.31.10  — the build tool of HiGHS, which highs-sys (the `highs` feature) compiles from
+#                    source; CMAKE in .cargo/config.toml names .native/venv/bin/cmake.
+#   libclang 18.1.1 — bindgen in highs-sys's build script parses HiGHS's C header with it; the
+#                    wheel ships libclang.so, and LIBCLANG_PATH in .cargo/config.toml names
+#                    .native/libclang (a link to the wheel's clang/native folder).
+#   highspy 1.16.0 — HiGHS 1.16.0 from Python, the peer of `luc lp --solver highs` in
+#                    scripts/bench_lp_highspy.py (the same HiGHS release that highs-sys 1.16.0
+#                    bundles).
 # Everything comes from PyPI through pip; nothing else is downloaded.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -27,9 +36,12 @@ GYMNASIUM_VERSION=1.4.0
 TORCH_VERSION=2.11.0
 STORMPY_VERSION=2.0.0
 H5PY_VERSION=3.16.0
+CMAKE_VERSION=3.31.10
+LIBCLANG_VERSION=18.1.1
+HIGHSPY_VERSION=1.16.0
 
 want=("$@")
-[ ${#want[@]} -eq 0 ] && want=(mujoco assets torch storm h5py)
+[ ${#want[@]} -eq 0 ] && want=(mujoco assets torch storm h5py cmake libclang highspy)
 
 stamp_ok() { [ -f "$ROOT/$1.stamp" ] && [ "$(cat "$ROOT/$1.stamp")" = "$2" ]; }
 stamp() { echo "$2" > "$ROOT/$1.stamp.tmp" && mv "$ROOT/$1.stamp.tmp" "$ROOT/$1.stamp"; }
@@ -94,8 +106,31 @@ for part in "${want[@]}"; do
         || { echo "error: h5py $H5PY_VERSION does not import from $VENV" >&2; exit 1; }
       stamp h5py "$H5PY_VERSION"
       ;;
+    cmake)
+      if stamp_ok cmake "$CMAKE_VERSION" && [ -x "$VENV/bin/cmake" ]; then continue; fi
+      "${PIP[@]}" install --only-binary=cmake "cmake==$CMAKE_VERSION"
+      "$VENV/bin/cmake" --version | grep -q "cmake version $CMAKE_VERSION" \
+        || { echo "error: $VENV/bin/cmake is not cmake $CMAKE_VERSION" >&2; exit 1; }
+      stamp cmake "$CMAKE_VERSION"
+      ;;
+    libclang)
+      if stamp_ok libclang "$LIBCLANG_VERSION" && [ -e "$ROOT/libclang/libclang.so" ]; then continue; fi
+      "${PIP[@]}" install --only-binary=libclang "libclang==$LIBCLANG_VERSION"
+      site=$("$VENV/bin/python" -c "import clang, os; print(os.path.dirname(clang.__file__))")
+      [ -f "$site/native/libclang.so" ] || { echo "error: $site/native/libclang.so not found in the libclang wheel" >&2; exit 1; }
+      # A relative link (inside .native/), so that the folder may move or be shared.
+      ln -sfn "${site#"$ROOT/"}/native" "$ROOT/libclang"
+      stamp libclang "$LIBCLANG_VERSION"
+      ;;
+    highspy)
+      if stamp_ok highspy "$HIGHSPY_VERSION" && "$VENV/bin/python" -c "import highspy" 2>/dev/null; then continue; fi
+      "${PIP[@]}" install --only-binary=highspy "highspy==$HIGHSPY_VERSION"
+      "$VENV/bin/python" -c "import importlib.metadata as m, sys; sys.exit(m.version('highspy') != '$HIGHSPY_VERSION')" \
+        || { echo "error: highspy $HIGHSPY_VERSION does not import from $VENV" >&2; exit 1; }
+      stamp highspy "$HIGHSPY_VERSION"
+      ;;
     *)
-      echo "error: unknown component \`$part\` (expected mujoco, assets, torch, storm or h5py)" >&2
+      echo "error: unknown component \`$part\` (expected mujoco, assets, torch, storm, h5py, cmake, libclang or highspy)" >&2
       exit 2
       ;;
   esac

@@ -775,6 +775,73 @@ fn lp_certificate_verifies_and_an_altered_dual_is_rejected() {
     assert!(stdout(&v).is_empty());
 }
 
+/// `luc lp --solver highs`: the certificate records HiGHS, `luc verify` accepts it, and a tampered
+/// primal value is rejected. Without the feature the flag is a usage error naming it.
+#[test]
+fn lp_solver_highs_certificate_verifies_or_names_the_feature() {
+    let dir = tempfile::tempdir().unwrap();
+    let cert = dir.path().join("lp.json");
+    let o = luc(&[
+        "lp",
+        "figure1-offline",
+        "--solver",
+        "highs",
+        "-o",
+        cert.to_str().unwrap(),
+    ]);
+    if !cfg!(feature = "highs") {
+        expect_code(&o, 2, "--solver highs without the feature");
+        assert!(stderr(&o).contains("`highs` feature"), "{}", stderr(&o));
+        assert!(!cert.exists());
+        return;
+    }
+    expect_code(&o, 0, "luc lp --solver highs");
+    assert!(
+        stdout(&o).contains("price of reliability: 3.4"),
+        "{}",
+        stdout(&o)
+    );
+    let c: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&cert).unwrap()).unwrap();
+    assert_eq!(c["optimal"]["solver"], "highs");
+    assert_eq!(c["reliable"]["solver"], "highs");
+    let v = luc(&["verify", cert.to_str().unwrap(), "--format", "json"]);
+    expect_code(&v, 0, "luc verify (HiGHS certificate)");
+    let rep = json_of(&v);
+    assert_eq!(rep["accepted"], true);
+    assert_eq!(rep["checks"][0]["solver"], "highs");
+    // A primal value tampered with: the flow rows and the interval fail.
+    let mut bad = c.clone();
+    let x = bad["optimal"]["x"][0][2].as_f64().unwrap();
+    bad["optimal"]["x"][0][2] = serde_json::json!(x + 0.01);
+    let path = dir.path().join("bad.json");
+    std::fs::write(&path, serde_json::to_string(&bad).unwrap()).unwrap();
+    let v = luc(&["verify", path.to_str().unwrap()]);
+    expect_code(&v, 1, "luc verify (tampered HiGHS x)");
+    assert!(stdout(&v).contains("REJECTED"), "{}", stdout(&v));
+}
+
+/// `luc lp --mps DIR` writes both LPs in free MPS format, whichever solver runs.
+#[test]
+fn lp_writes_mps() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = luc(&[
+        "lp",
+        "figure1-offline",
+        "--solver",
+        "clarabel",
+        "--mps",
+        dir.path().to_str().unwrap(),
+    ]);
+    expect_code(&o, 0, "luc lp --mps");
+    for name in ["optimal.mps", "reliable.mps"] {
+        let text = std::fs::read_to_string(dir.path().join(name)).unwrap();
+        assert!(text.starts_with("NAME "), "{name}: {text}");
+        assert!(text.contains("\nROWS\n N obj\n E f0\n"), "{name}: {text}");
+        assert!(text.trim_end().ends_with("ENDATA"), "{name}: {text}");
+    }
+}
+
 #[test]
 fn beta_sweep_writes_table_json_and_svg() {
     let dir = tempfile::tempdir().unwrap();

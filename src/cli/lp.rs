@@ -1,12 +1,12 @@
-//! `luc lp`: the occupancy-measure LPs of a fixture through clarabel, as a certificate.
+//! `luc lp`: the occupancy-measure LPs of a fixture through clarabel or HiGHS, as a certificate.
 
-use super::{Format, Outcome, load, success, write_atomic};
+use super::{Format, Outcome, load, success, write_all, write_atomic};
 use clap::ValueEnum;
 use luc::fixture::AnyInstance;
-use luc::solve::lp::{LpSettings, Starts, certify_lp};
+use luc::solve::lp::{HighsMethod, LpSettings, SolverChoice, Starts, certify_lp, lp_mps};
 use std::path::PathBuf;
 
-/// The LPs of a fixture's MDP through clarabel: the optimal return (occupancy-measure LP)
+/// The LPs of a fixture's MDP through clarabel or HiGHS: the optimal return (occupancy-measure LP)
 /// and the best return of a policy that never leaves its reliable region (on W, the largest
 /// invariant subset of G), their difference (the price of reliability), with primal and
 /// dual solutions in a certificate for `luc verify`. Exit 0 solved, 2 bad input or a solver
@@ -25,6 +25,18 @@ pub struct Args {
     /// clarabel's iteration limit.
     #[arg(long, default_value_t = LpSettings::default().max_iter)]
     max_iter: u32,
+    /// The solver: clarabel (interior point, pure Rust), highs (HiGHS; needs the `highs`
+    /// feature), or auto: HiGHS from 2000 variables x(s,a) on when built in, clarabel otherwise.
+    #[arg(long, value_enum, default_value = "auto")]
+    solver: SolverArg,
+    /// HiGHS's method: simplex (dual simplex, a vertex), ipm (interior point, then crossover)
+    /// or pdlp (first order, low accuracy).
+    #[arg(long, value_enum, default_value = "simplex")]
+    highs_method: HighsMethodArg,
+    /// Also write each LP as sent to the solver (minimise −rᵀx, f64) in free MPS format to
+    /// DIR/optimal.mps and DIR/reliable.mps (atomically), for other solvers to read.
+    #[arg(long, value_name = "DIR")]
+    mps: Option<PathBuf>,
     /// md: a summary; json: the certificate.
     #[arg(long, value_enum, default_value = "md")]
     format: Format,
@@ -39,6 +51,20 @@ enum StartsArg {
     All,
 }
 
+#[derive(Clone, Copy, ValueEnum)]
+enum SolverArg {
+    Auto,
+    Clarabel,
+    Highs,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum HighsMethodArg {
+    Simplex,
+    Ipm,
+    Pdlp,
+}
+
 pub fn run(a: Args) -> Outcome {
     let settings = LpSettings {
         starts: match a.starts {
@@ -47,11 +73,33 @@ pub fn run(a: Args) -> Outcome {
         },
         reliable: !a.no_reliable,
         max_iter: a.max_iter,
+        solver: match a.solver {
+            SolverArg::Auto => SolverChoice::Auto,
+            SolverArg::Clarabel => SolverChoice::Clarabel,
+            SolverArg::Highs => SolverChoice::Highs,
+        },
+        highs_method: match a.highs_method {
+            HighsMethodArg::Simplex => HighsMethod::Simplex,
+            HighsMethodArg::Ipm => HighsMethod::Ipm,
+            HighsMethodArg::Pdlp => HighsMethod::Pdlp,
+        },
         ..Default::default()
     };
-    let cert = match load(Some(&a.fixture))? {
-        AnyInstance::Exact(i) => certify_lp(&i, &settings)?,
-        AnyInstance::Float(i) => certify_lp(&i, &settings)?,
+    let inst = load(Some(&a.fixture))?;
+    if let Some(dir) = &a.mps {
+        let files = match &inst {
+            AnyInstance::Exact(i) => lp_mps(i, &settings)?,
+            AnyInstance::Float(i) => lp_mps(i, &settings)?,
+        };
+        let files: Vec<(&str, &[u8])> = files
+            .iter()
+            .map(|(name, text)| (*name, text.as_bytes()))
+            .collect();
+        write_all(dir, "--mps", &files)?;
+    }
+    let cert = match &inst {
+        AnyInstance::Exact(i) => certify_lp(i, &settings)?,
+        AnyInstance::Float(i) => certify_lp(i, &settings)?,
     };
     let json = serde_json::to_string_pretty(&cert)? + "\n";
     if let Some(p) = &a.output {

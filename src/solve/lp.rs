@@ -33,6 +33,10 @@ use num_traits::{One, Signed, Zero};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
+mod clarabel;
+#[cfg(feature = "highs")]
+mod highs;
+
 /// The certificate format tag.
 pub const FORMAT: &str = "luc-lp-certificate/1";
 
@@ -53,10 +57,39 @@ pub struct LpSettings {
     pub starts: Starts,
     /// Solve the reliable LP too (needs the instance's threshold `c`). Default true.
     pub reliable: bool,
-    /// clarabel's gap and feasibility tolerances. Default 1e-10.
+    /// The solver's gap and feasibility tolerances (clarabel's; HiGHS's primal and dual
+    /// feasibility tolerances). Default 1e-10.
     pub tolerance: f64,
-    /// clarabel's iteration limit. Default 200.
+    /// clarabel's iteration limit. Default 200 (HiGHS keeps its own limits).
     pub max_iter: u32,
+    /// Which solver (default: by size).
+    pub solver: SolverChoice,
+    /// HiGHS's method (the `highs` feature). Default: dual simplex.
+    pub highs_method: HighsMethod,
+}
+
+/// HiGHS's LP methods (its `solver` option).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HighsMethod {
+    /// Dual simplex: a vertex, so `x`, `v` and `μ` are exact basic solutions up to rounding.
+    #[default]
+    Simplex,
+    /// Interior point (IPX) followed by crossover to a vertex.
+    Ipm,
+    /// PDLP, a first-order method: matrix-vector products only, low accuracy.
+    Pdlp,
+}
+
+impl HighsMethod {
+    /// The value of HiGHS's `solver` option.
+    pub fn option(self) -> &'static str {
+        match self {
+            HighsMethod::Simplex => "simplex",
+            HighsMethod::Ipm => "ipm",
+            HighsMethod::Pdlp => "pdlp",
+        }
+    }
 }
 
 impl Default for LpSettings {
@@ -66,6 +99,8 @@ impl Default for LpSettings {
             reliable: true,
             tolerance: 1e-10,
             max_iter: 200,
+            solver: SolverChoice::Auto,
+            highs_method: HighsMethod::Simplex,
         }
     }
 }
@@ -322,12 +357,82 @@ impl LpShape {
     }
 }
 
-/// clarabel's solution of one LP.
+/// The solver that produced a solution, recorded in the certificate ([`verify`] checks every
+/// solution the same way, whatever produced it).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Solver {
+    /// clarabel's interior point method (pure Rust, the default build); a certificate without a
+    /// `solver` field came from it.
+    #[default]
+    Clarabel,
+    /// HiGHS (the `highs` feature): its dual simplex method by default.
+    Highs,
+}
+
+impl Solver {
+    pub fn name(self) -> &'static str {
+        match self {
+            Solver::Clarabel => "clarabel",
+            Solver::Highs => "highs",
+        }
+    }
+}
+
+/// Which solver `luc lp` uses (`--solver`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SolverChoice {
+    /// clarabel below [`AUTO_HIGHS_PAIRS`] variables, HiGHS from there on when the `highs`
+    /// feature is built in (clarabel always without it).
+    #[default]
+    Auto,
+    Clarabel,
+    Highs,
+}
+
+/// From this many variables `x(s,a)` on, `--solver auto` uses HiGHS (when built in): clarabel's
+/// direct factorisation fills in on random transitions and grows roughly cubically
+/// (`BENCHMARKS.md`), while HiGHS's simplex stays far below it from a few hundred states on.
+pub const AUTO_HIGHS_PAIRS: usize = 2000;
+
+/// Whether this build has the HiGHS backend (the `highs` feature).
+pub const HIGHS_BUILT_IN: bool = cfg!(feature = "highs");
+
+/// The error of asking for HiGHS in a build without it.
+fn no_highs() -> Error {
+    Error::Usage(
+        "--solver highs: this luc was built without the `highs` feature \
+         (scripts/native.sh cmake libclang; cargo build --release --features highs)"
+            .into(),
+    )
+}
+
+impl SolverChoice {
+    /// The solver for an LP with `pairs` variables; `--solver highs` without the feature is a
+    /// usage error naming it.
+    pub fn pick(self, pairs: usize) -> Result<Solver> {
+        match self {
+            SolverChoice::Clarabel => Ok(Solver::Clarabel),
+            SolverChoice::Highs if HIGHS_BUILT_IN => Ok(Solver::Highs),
+            SolverChoice::Highs => Err(no_highs()),
+            SolverChoice::Auto if HIGHS_BUILT_IN && pairs >= AUTO_HIGHS_PAIRS => Ok(Solver::Highs),
+            SolverChoice::Auto => Ok(Solver::Clarabel),
+        }
+    }
+}
+
+/// One LP's solution as a solver returned it.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct LpSolution {
     pub kind: LpKind,
-    /// clarabel's status (only `Solved` reaches a certificate).
+    /// Which solver produced it.
+    #[serde(default)]
+    pub solver: Solver,
+    /// The solver's status (only `Solved` from clarabel and `Optimal` from HiGHS reach a
+    /// certificate).
     pub status: String,
+    /// clarabel's interior-point iterations; HiGHS's simplex (plus interior-point) iterations.
     pub iterations: u32,
     /// `Σ r x`, the optimum as solved.
     pub value: f64,
@@ -343,117 +448,100 @@ pub struct LpSolution {
     pub mu: Vec<(usize, f64)>,
 }
 
-/// Solves one LP with clarabel. A status other than `Solved` is an error naming it.
-pub fn solve(data: &LpData, shape: &LpShape, settings: &LpSettings) -> Result<LpSolution> {
-    use clarabel::algebra::CscMatrix;
-    use clarabel::solver::{
-        DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT,
-    };
-    let m = data.m();
-    let nv = shape.pairs.len();
-    let nrow = shape.rows.len();
-    let nz = shape.zeta_rows.len();
-    let row_of = |s: usize| shape.rows.binary_search(&s).ok();
-    let zrow_of = |s: usize| shape.zeta_rows.binary_search(&s).ok();
-    let gamma = rational_to_f64(&data.gamma);
-    let c = data.threshold.as_ref().map(rational_to_f64).unwrap_or(0.0);
-    // Columns of A: flow rows [0, nrow), ζ rows [nrow, nrow+nz), x ≥ 0 rows after.
-    let mut colptr = vec![0usize];
-    let mut rowval = Vec::new();
-    let mut nzval = Vec::new();
-    let mut q = Vec::with_capacity(nv);
-    for (j, &(s, a)) in shape.pairs.iter().enumerate() {
-        let k = s * m + a;
-        let mut col: Vec<(usize, f64)> = Vec::new();
-        if let Some(i) = row_of(s) {
-            col.push((i, 1.0));
-        }
-        for (t, p) in &data.trans[k] {
-            let i = row_of(*t).ok_or_else(|| {
-                Error::Unsupported("internal: a pair of the LP leaves its rows".into())
-            })?;
-            col.push((i, -gamma * rational_to_f64(p)));
-        }
-        if let Some(i) = zrow_of(s) {
-            col.push((nrow + i, rational_to_f64(&data.zeta[k]) - c));
-        }
-        col.push((nrow + nz + j, -1.0));
-        col.sort_by_key(|e| e.0);
-        let mut merged: Vec<(usize, f64)> = Vec::new();
-        for (i, v) in col {
-            match merged.last_mut() {
-                Some(last) if last.0 == i => last.1 += v,
-                _ => merged.push((i, v)),
+/// One LP in f64, as both backends take it, in the orientation of the primal LP of the module
+/// doc: minimise `cost·x` (`cost = −r`) subject to the flow rows `A_flow x = ρ₀` (rows
+/// `[0, nrow)`, one per state of `shape.rows`), the ζ rows `A_ζ x ≤ 0` (rows
+/// `[nrow, nrow + nz)`, one per state of `shape.zeta_rows`) and `x ≥ 0`.
+pub(crate) struct FloatLp {
+    pub nrow: usize,
+    pub nz: usize,
+    /// Per variable (the order of `shape.pairs`): its column, `(row, coefficient)` sorted by row
+    /// with repeated rows merged (a self-loop `s → s` gives `1 − γP(s|s,a)`).
+    pub cols: Vec<Vec<(usize, f64)>>,
+    /// `−r(s,a)` per variable.
+    pub cost: Vec<f64>,
+    /// ρ₀ on the flow rows.
+    pub rho0: Vec<f64>,
+}
+
+impl FloatLp {
+    pub(crate) fn new(data: &LpData, shape: &LpShape) -> Result<FloatLp> {
+        let m = data.m();
+        let nrow = shape.rows.len();
+        let row_of = |s: usize| shape.rows.binary_search(&s).ok();
+        let zrow_of = |s: usize| shape.zeta_rows.binary_search(&s).ok();
+        let gamma = rational_to_f64(&data.gamma);
+        let c = data.threshold.as_ref().map(rational_to_f64).unwrap_or(0.0);
+        let mut cols = Vec::with_capacity(shape.pairs.len());
+        let mut cost = Vec::with_capacity(shape.pairs.len());
+        for &(s, a) in &shape.pairs {
+            let k = s * m + a;
+            let mut col: Vec<(usize, f64)> = Vec::with_capacity(data.trans[k].len() + 2);
+            if let Some(i) = row_of(s) {
+                col.push((i, 1.0));
             }
+            for (t, p) in &data.trans[k] {
+                let i = row_of(*t).ok_or_else(|| {
+                    Error::Unsupported("internal: a pair of the LP leaves its rows".into())
+                })?;
+                col.push((i, -gamma * rational_to_f64(p)));
+            }
+            if let Some(i) = zrow_of(s) {
+                col.push((nrow + i, rational_to_f64(&data.zeta[k]) - c));
+            }
+            col.sort_by_key(|e| e.0);
+            let mut merged: Vec<(usize, f64)> = Vec::with_capacity(col.len());
+            for (i, v) in col {
+                match merged.last_mut() {
+                    Some(last) if last.0 == i => last.1 += v,
+                    _ => merged.push((i, v)),
+                }
+            }
+            cols.push(merged);
+            cost.push(-rational_to_f64(&data.reward[k]));
         }
-        for (i, v) in merged {
-            rowval.push(i);
-            nzval.push(v);
-        }
-        colptr.push(rowval.len());
-        q.push(-rational_to_f64(&data.reward[k]));
+        Ok(FloatLp {
+            nrow,
+            nz: shape.zeta_rows.len(),
+            cols,
+            cost,
+            rho0: shape.rho0().iter().map(rational_to_f64).collect(),
+        })
     }
-    let mtot = nrow + nz + nv;
-    let a_mat = CscMatrix::new(mtot, nv, colptr, rowval, nzval);
-    let p_mat = CscMatrix::<f64>::zeros((nv, nv));
-    let mut b: Vec<f64> = shape.rho0().iter().map(rational_to_f64).collect();
-    b.resize(mtot, 0.0);
-    let mut cones = vec![ZeroConeT(nrow)];
-    if nz + nv > 0 {
-        cones.push(NonnegativeConeT(nz + nv));
+}
+
+/// The LP's name in messages.
+fn kind_name(kind: LpKind) -> &'static str {
+    match kind {
+        LpKind::Optimal => "optimal",
+        LpKind::Reliable => "reliable",
     }
-    let tol = settings.tolerance;
-    let st = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .max_iter(settings.max_iter)
-        .tol_gap_abs(tol)
-        .tol_gap_rel(tol)
-        .tol_feas(tol)
-        .build()
-        .map_err(|e| Error::Usage(format!("LP settings: {e}")))?;
-    let mut solver = DefaultSolver::new(&p_mat, &q, &a_mat, &b, &cones, st)
-        .map_err(|e| Error::Unsupported(format!("{}: clarabel rejected the LP: {e}", data.name)))?;
-    solver.solve();
-    let sol = &solver.solution;
-    let status = format!("{:?}", sol.status);
-    if sol.status != SolverStatus::Solved {
-        return Err(Error::Unsupported(format!(
-            "{}: the {} LP was not solved: clarabel status {status} after {} iterations",
-            data.name,
-            match shape.kind {
-                LpKind::Optimal => "optimal",
-                LpKind::Reliable => "reliable",
-            },
-            sol.iterations
-        )));
+}
+
+/// Solves one LP with `solver`. A status other than optimal is an error naming it.
+pub fn solve_with(
+    solver: Solver,
+    data: &LpData,
+    shape: &LpShape,
+    settings: &LpSettings,
+) -> Result<LpSolution> {
+    match solver {
+        Solver::Clarabel => clarabel::solve(data, shape, settings),
+        #[cfg(feature = "highs")]
+        Solver::Highs => highs::solve(data, shape, settings),
+        #[cfg(not(feature = "highs"))]
+        Solver::Highs => Err(no_highs()),
     }
-    let region = (shape.kind == LpKind::Reliable).then(|| shape.rows.clone());
-    Ok(LpSolution {
-        kind: shape.kind,
-        status,
-        iterations: sol.iterations,
-        value: -sol.obj_val,
-        region,
-        starts: shape.starts.clone(),
-        x: shape
-            .pairs
-            .iter()
-            .zip(&sol.x)
-            .map(|(&(s, a), &x)| (s, a, x))
-            .collect(),
-        v: shape
-            .rows
-            .iter()
-            .zip(&sol.z)
-            .map(|(&s, &z)| (s, z))
-            .collect(),
-        mu: shape
-            .zeta_rows
-            .iter()
-            .zip(&sol.z[nrow..nrow + nz])
-            .map(|(&s, &z)| (s, z))
-            .collect(),
-    })
+}
+
+/// Solves one LP with the solver `settings.solver` picks for its size.
+pub fn solve(data: &LpData, shape: &LpShape, settings: &LpSettings) -> Result<LpSolution> {
+    solve_with(
+        settings.solver.pick(shape.pairs.len())?,
+        data,
+        shape,
+        settings,
+    )
 }
 
 /// The certificate of `luc lp`: the data, both solutions and the price of reliability.
@@ -625,30 +713,94 @@ fn data_of(v: &Value) -> Result<LpData> {
     Ok(d)
 }
 
-/// Solves the optimal LP and (when asked and possible) the reliable LP of an instance, and
-/// assembles the certificate.
-pub fn certify_lp<S: Scalar>(inst: &Instance<S>, settings: &LpSettings) -> Result<LpCertificate> {
-    let data = LpData::from_instance(inst)?;
-    // The reliable LP's shape, or why it is not solved.
+/// The two LPs' shapes: the optimal LP's, and the reliable LP's or why it is not solved. With a
+/// reliable LP both start in S₀ ∩ W; without one the optimal LP starts in S₀ itself.
+fn shapes(
+    data: &LpData,
+    settings: &LpSettings,
+) -> Result<(LpShape, std::result::Result<LpShape, String>)> {
     let reliable_shape = match (settings.reliable, &data.threshold) {
         (false, _) => Err("not asked for (--no-reliable)".to_string()),
         (true, None) => Err("the instance has no threshold c".to_string()),
         (true, Some(_)) => {
-            LpShape::new(&data, LpKind::Reliable, settings.starts).map_err(|e| e.to_string())
+            LpShape::new(data, LpKind::Reliable, settings.starts).map_err(|e| e.to_string())
         }
     };
-    // With a reliable LP both start in S₀ ∩ W; without one the optimal LP starts in S₀ itself.
     let optimal_shape = if reliable_shape.is_ok() {
-        LpShape::new(&data, LpKind::Optimal, settings.starts)?
+        LpShape::new(data, LpKind::Optimal, settings.starts)?
     } else {
         let mut plain = data.clone();
         plain.threshold = None;
         LpShape::new(&plain, LpKind::Optimal, settings.starts)?
     };
-    let optimal = solve(&data, &optimal_shape, settings)?;
+    Ok((optimal_shape, reliable_shape))
+}
+
+/// The LPs `luc lp` solves, as the f64 problems the solvers get ([`FloatLp`]: minimise `−rᵀx`),
+/// in free MPS format: `("optimal.mps", …)` and, when it is solved, `("reliable.mps", …)`.
+/// Rows `f<s>` (flow, `= ρ₀(s)`) and `z<s>` (ζ, `≤ 0`), columns `x<s>_<a>`, `x ≥ 0`; each
+/// number is written as the shortest decimal that reads back as the same double.
+pub fn lp_mps<S: Scalar>(
+    inst: &Instance<S>,
+    settings: &LpSettings,
+) -> Result<Vec<(&'static str, String)>> {
+    use std::fmt::Write;
+    let data = LpData::from_instance(inst)?;
+    let (optimal, reliable) = shapes(&data, settings)?;
+    let mut out = Vec::new();
+    for (file, shape) in [
+        ("optimal.mps", Some(optimal)),
+        ("reliable.mps", reliable.ok()),
+    ] {
+        let Some(shape) = shape else { continue };
+        let lp = FloatLp::new(&data, &shape)?;
+        let row_name = |i: usize| {
+            if i < lp.nrow {
+                format!("f{}", shape.rows[i])
+            } else {
+                format!("z{}", shape.zeta_rows[i - lp.nrow])
+            }
+        };
+        let mut t = String::new();
+        let _ = writeln!(t, "NAME {}\nROWS\n N obj", kind_name(shape.kind));
+        for &s in &shape.rows {
+            let _ = writeln!(t, " E f{s}");
+        }
+        for &s in &shape.zeta_rows {
+            let _ = writeln!(t, " L z{s}");
+        }
+        t.push_str("COLUMNS\n");
+        for ((&(s, a), col), &cost) in shape.pairs.iter().zip(&lp.cols).zip(&lp.cost) {
+            if cost != 0.0 {
+                let _ = writeln!(t, " x{s}_{a} obj {cost:?}");
+            }
+            for &(i, v) in col {
+                let _ = writeln!(t, " x{s}_{a} {} {v:?}", row_name(i));
+            }
+        }
+        t.push_str("RHS\n");
+        for (i, &b) in lp.rho0.iter().enumerate() {
+            if b != 0.0 {
+                let _ = writeln!(t, " rhs {} {b:?}", row_name(i));
+            }
+        }
+        t.push_str("ENDATA\n");
+        out.push((file, t));
+    }
+    Ok(out)
+}
+
+/// Solves the optimal LP and (when asked and possible) the reliable LP of an instance, and
+/// assembles the certificate.
+pub fn certify_lp<S: Scalar>(inst: &Instance<S>, settings: &LpSettings) -> Result<LpCertificate> {
+    let data = LpData::from_instance(inst)?;
+    let (optimal_shape, reliable_shape) = shapes(&data, settings)?;
+    // One solver for both LPs, picked by the size of the larger (the optimal LP has every pair).
+    let solver = settings.solver.pick(optimal_shape.pairs.len())?;
+    let optimal = solve_with(solver, &data, &optimal_shape, settings)?;
     let (reliable, reliable_policy, skipped) = match reliable_shape {
         Ok(shape) => {
-            let sol = solve(&data, &shape, settings)?;
+            let sol = solve_with(solver, &data, &shape, settings)?;
             let shown = read_policy(&data, &sol)?
                 .iter()
                 .map(|(s, row)| {
@@ -777,6 +929,8 @@ pub fn read_policy(data: &LpData, sol: &LpSolution) -> Result<PolicyRows> {
 #[derive(Clone, Debug, Serialize)]
 pub struct LpCheck {
     pub kind: LpKind,
+    /// The solver the certificate says produced the solution (checked the same way).
+    pub solver: Solver,
     /// `W`, the pairs, the ζ rows and ρ₀ re-derived from the data match the certificate.
     pub structure: bool,
     /// Why the structure does not match, when it does not.
@@ -868,7 +1022,7 @@ pub fn verify(cert: &LpCertificate, tol: f64) -> Result<VerifyReport> {
 /// One LP of a certificate re-checked exactly: the structure, then primal and dual feasibility,
 /// the duality gap and the proved interval `[lower, upper]` for the optimum.
 fn check_one(data: &LpData, cert: &LpCertificate, sol: &LpSolution, tol: f64) -> Result<LpCheck> {
-    let mut check = unchecked(sol.kind);
+    let mut check = unchecked(sol.kind, sol.solver);
     let shape = match rederived_shape(data, cert, sol) {
         Ok(shape) => shape,
         Err(why) => {
@@ -896,9 +1050,10 @@ fn check_one(data: &LpData, cert: &LpCertificate, sol: &LpSolution, tol: f64) ->
 }
 
 /// The check before anything is verified: every residual infinite, nothing accepted.
-fn unchecked(kind: LpKind) -> LpCheck {
+fn unchecked(kind: LpKind, solver: Solver) -> LpCheck {
     LpCheck {
         kind,
+        solver,
         structure: true,
         structure_error: None,
         primal_flow_residual: f64::INFINITY,
@@ -1227,11 +1382,14 @@ impl LpCertificate {
             "# LPs of {name} (ρ₀ uniform on {} start states)\n\n",
             c.optimal.starts.len()
         );
-        s.push_str("| LP | value | clarabel | iterations | variables |\n|---|---|---|---|---|\n");
+        s.push_str(
+            "| LP | value | solver | status | iterations | variables |\n|---|---|---|---|---|---|\n",
+        );
         let mut row = |label: &str, x: &LpSolution| {
             s.push_str(&format!(
-                "| {label} | {:.9} | {} | {} | {} |\n",
+                "| {label} | {:.9} | {} | {} | {} | {} |\n",
                 x.value,
+                x.solver.name(),
                 x.status,
                 x.iterations,
                 x.x.len()
@@ -1282,8 +1440,9 @@ impl VerifyReport {
         );
         for c in &r.checks {
             s.push_str(&format!(
-                "| {:?} | {} | {:.3e} | {:.3e} | {:.3e} | {:.3e} | {:.3e} | {:.3e} | {:.12} | {:.12} | {} |\n",
+                "| {:?} ({}) | {} | {:.3e} | {:.3e} | {:.3e} | {:.3e} | {:.3e} | {:.3e} | {:.12} | {:.12} | {} |\n",
                 c.kind,
+                c.solver.name(),
                 if c.structure { "ok" } else { "MISMATCH" },
                 c.primal_flow_residual,
                 c.primal_negativity,
@@ -1305,5 +1464,46 @@ impl VerifyReport {
             if r.accepted { "ACCEPTED" } else { "REJECTED" }
         ));
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `auto` takes HiGHS from [`AUTO_HIGHS_PAIRS`] variables on, when built in; `highs` without
+    /// the feature is a usage error naming it.
+    #[test]
+    fn the_solver_is_picked_by_size_and_feature() {
+        assert_eq!(
+            SolverChoice::Clarabel.pick(1 << 20).unwrap(),
+            Solver::Clarabel
+        );
+        assert_eq!(
+            SolverChoice::Auto.pick(AUTO_HIGHS_PAIRS - 1).unwrap(),
+            Solver::Clarabel
+        );
+        let big = SolverChoice::Auto.pick(AUTO_HIGHS_PAIRS).unwrap();
+        let forced = SolverChoice::Highs.pick(1);
+        if HIGHS_BUILT_IN {
+            assert_eq!(big, Solver::Highs);
+            assert_eq!(forced.unwrap(), Solver::Highs);
+        } else {
+            assert_eq!(big, Solver::Clarabel);
+            let e = forced.unwrap_err();
+            assert!(matches!(e, Error::Usage(_)), "{e}");
+            assert!(e.to_string().contains("`highs` feature"), "{e}");
+        }
+    }
+
+    /// A solution without a `solver` field (certificates written before HiGHS) reads as clarabel's.
+    #[test]
+    fn a_solution_without_a_solver_is_clarabels() {
+        let sol: LpSolution = serde_json::from_value(serde_json::json!({
+            "kind": "optimal", "status": "Solved", "iterations": 3, "value": 1.0,
+            "starts": [0], "x": [], "v": [], "mu": []
+        }))
+        .unwrap();
+        assert_eq!(sol.solver, Solver::Clarabel);
     }
 }
