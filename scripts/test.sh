@@ -2,11 +2,12 @@
 # The README's test command: installs the pinned native dependencies (scripts/native.sh, a no-op
 # when they are there), then runs every test twice over:
 #   1. the default features — proves the build needs no native library, and tests the harness;
-#   2. --features sim,deep — the MuJoCo environments (Gymnasium parity) and the libtorch toolchain,
+#   2. --features sim,deep,highs — the MuJoCo environments (Gymnasium parity), the libtorch
+#      toolchain and the HiGHS LP backend (built from source with native.sh's cmake and libclang),
 #      plus every default test again under the native features.
 # Extra arguments go to both `cargo test` runs (e.g. `scripts/test.sh --release`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/native.sh
 cargo test "$@"
-cargo test --features sim,deep "$@"
+cargo test --features sim,deep,highs "$@"

@@ -821,7 +821,7 @@ fn lp_solver_highs_certificate_verifies_or_names_the_feature() {
     assert!(stdout(&v).contains("REJECTED"), "{}", stdout(&v));
 }
 
-/// `luc lp --mps DIR` writes both LPs in free MPS format, whichever solver runs.
+/// `luc lp --mps DIR` writes both LPs in free MPS format and solves nothing.
 #[test]
 fn lp_writes_mps() {
     let dir = tempfile::tempdir().unwrap();

@@ -26,15 +26,17 @@ pub struct Args {
     #[arg(long, default_value_t = LpSettings::default().max_iter)]
     max_iter: u32,
     /// The solver: clarabel (interior point, pure Rust), highs (HiGHS; needs the `highs`
-    /// feature), or auto: HiGHS from 2000 variables x(s,a) on when built in, clarabel otherwise.
+    /// feature), or auto: HiGHS from 4000 variables x(s,a) on when built in, clarabel otherwise.
     #[arg(long, value_enum, default_value = "auto")]
     solver: SolverArg,
-    /// HiGHS's method: simplex (dual simplex, a vertex), ipm (interior point, then crossover)
-    /// or pdlp (first order, low accuracy).
-    #[arg(long, value_enum, default_value = "simplex")]
+    /// HiGHS's method: auto (ipm below 20000 variables, pdlp from there on), simplex (dual
+    /// simplex), ipm (interior point, then crossover to a vertex) or pdlp (first order: no
+    /// factorisation, so it scales, at a lower accuracy).
+    #[arg(long, value_enum, default_value = "auto")]
     highs_method: HighsMethodArg,
-    /// Also write each LP as sent to the solver (minimise −rᵀx, f64) in free MPS format to
-    /// DIR/optimal.mps and DIR/reliable.mps (atomically), for other solvers to read.
+    /// Write each LP as the solvers get it (minimise −rᵀx, f64) in free MPS format to
+    /// DIR/optimal.mps and DIR/reliable.mps (atomically), for other solvers to read, and stop
+    /// there: nothing is solved.
     #[arg(long, value_name = "DIR")]
     mps: Option<PathBuf>,
     /// md: a summary; json: the certificate.
@@ -60,6 +62,7 @@ enum SolverArg {
 
 #[derive(Clone, Copy, ValueEnum)]
 enum HighsMethodArg {
+    Auto,
     Simplex,
     Ipm,
     Pdlp,
@@ -79,6 +82,7 @@ pub fn run(a: Args) -> Outcome {
             SolverArg::Highs => SolverChoice::Highs,
         },
         highs_method: match a.highs_method {
+            HighsMethodArg::Auto => HighsMethod::Auto,
             HighsMethodArg::Simplex => HighsMethod::Simplex,
             HighsMethodArg::Ipm => HighsMethod::Ipm,
             HighsMethodArg::Pdlp => HighsMethod::Pdlp,
@@ -96,6 +100,10 @@ pub fn run(a: Args) -> Outcome {
             .map(|(name, text)| (*name, text.as_bytes()))
             .collect();
         write_all(dir, "--mps", &files)?;
+        for (name, _) in &files {
+            println!("wrote {}", dir.join(name).display());
+        }
+        return success();
     }
     let cert = match &inst {
         AnyInstance::Exact(i) => certify_lp(i, &settings)?,

@@ -64,7 +64,7 @@ pub struct LpSettings {
     pub max_iter: u32,
     /// Which solver (default: by size).
     pub solver: SolverChoice,
-    /// HiGHS's method (the `highs` feature). Default: dual simplex.
+    /// HiGHS's method (the `highs` feature). Default: by size.
     pub highs_method: HighsMethod,
 }
 
@@ -72,8 +72,11 @@ pub struct LpSettings {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum HighsMethod {
-    /// Dual simplex: a vertex, so `x`, `v` and `μ` are exact basic solutions up to rounding.
+    /// Interior point below [`PDLP_PAIRS`] variables, PDLP from there on (`BENCHMARKS.md`: IPX
+    /// and crossover took 1.0 s at 1000 states but 282 s at 10⁴, PDLP 37.6 s at 10⁴).
     #[default]
+    Auto,
+    /// Dual simplex: a vertex, so `x`, `v` and `μ` are exact basic solutions up to rounding.
     Simplex,
     /// Interior point (IPX) followed by crossover to a vertex.
     Ipm,
@@ -81,10 +84,16 @@ pub enum HighsMethod {
     Pdlp,
 }
 
+/// From this many variables on, [`HighsMethod::Auto`] takes PDLP: the interior point method's
+/// basis factorisations fill in on random transitions like clarabel's.
+pub const PDLP_PAIRS: usize = 20_000;
+
 impl HighsMethod {
-    /// The value of HiGHS's `solver` option.
-    pub fn option(self) -> &'static str {
+    /// The value of HiGHS's `solver` option for an LP with `pairs` variables.
+    pub fn option(self, pairs: usize) -> &'static str {
         match self {
+            HighsMethod::Auto if pairs >= PDLP_PAIRS => "pdlp",
+            HighsMethod::Auto => "ipm",
             HighsMethod::Simplex => "simplex",
             HighsMethod::Ipm => "ipm",
             HighsMethod::Pdlp => "pdlp",
@@ -100,7 +109,7 @@ impl Default for LpSettings {
             tolerance: 1e-10,
             max_iter: 200,
             solver: SolverChoice::Auto,
-            highs_method: HighsMethod::Simplex,
+            highs_method: HighsMethod::Auto,
         }
     }
 }
@@ -366,7 +375,7 @@ pub enum Solver {
     /// `solver` field came from it.
     #[default]
     Clarabel,
-    /// HiGHS (the `highs` feature): its dual simplex method by default.
+    /// HiGHS (the `highs` feature): interior point or PDLP by size, or as asked.
     Highs,
 }
 
@@ -392,9 +401,9 @@ pub enum SolverChoice {
 }
 
 /// From this many variables `x(s,a)` on, `--solver auto` uses HiGHS (when built in): clarabel's
-/// direct factorisation fills in on random transitions and grows roughly cubically
-/// (`BENCHMARKS.md`), while HiGHS's simplex stays far below it from a few hundred states on.
-pub const AUTO_HIGHS_PAIRS: usize = 2000;
+/// direct factorisation fills in on random transitions and grows roughly cubically, and at 1000
+/// states × 4 actions both take about the same time (`BENCHMARKS.md`).
+pub const AUTO_HIGHS_PAIRS: usize = 4000;
 
 /// Whether this build has the HiGHS backend (the `highs` feature).
 pub const HIGHS_BUILT_IN: bool = cfg!(feature = "highs");

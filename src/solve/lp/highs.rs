@@ -1,7 +1,8 @@
 //! The HiGHS backend of [`super::solve`] (the `highs` feature): the same primal LP as the
 //! clarabel backend (`theory/lp.md`, "The primal LP" and "HiGHS"), passed column by column to
-//! HiGHS and solved by its dual simplex method (or, on request, its interior point method with
-//! crossover, or PDLP).
+//! HiGHS and solved by its interior point method with crossover below
+//! [`super::PDLP_PAIRS`] variables and by PDLP (first order, no factorisation) from there on,
+//! or by the method asked for (`--highs-method`; dual simplex too).
 //!
 //! HiGHS takes `min costᵀx` s.t. `lower ≤ Ax ≤ upper`, `x ≥ 0`: the flow rows with
 //! `lower = upper = ρ₀`, the ζ rows with `(−∞, 0]`. For a minimisation its row duals `y` satisfy
@@ -18,19 +19,20 @@ pub(super) fn solve(data: &LpData, shape: &LpShape, settings: &LpSettings) -> Re
     let lp = FloatLp::new(data, shape)?;
     let (nrow, nz) = (lp.nrow, lp.nz);
     let mut pb = ColProblem::new();
-    let rows: Vec<highs::Row> = lp
-        .rho0
-        .iter()
-        .map(|&b| pb.add_row(b..=b))
-        .chain((0..nz).map(|_| pb.add_row(..=0.0)))
-        .collect();
+    let mut rows: Vec<highs::Row> = Vec::with_capacity(nrow + nz);
+    for &b in &lp.rho0 {
+        rows.push(pb.add_row(b..=b));
+    }
+    for _ in 0..nz {
+        rows.push(pb.add_row(..=0.0));
+    }
     for (col, &cost) in lp.cols.iter().zip(&lp.cost) {
         pb.add_column(cost, 0.0.., col.iter().map(|&(i, v)| (rows[i], v)));
     }
     let mut model = pb
         .try_optimise(Sense::Minimise)
         .map_err(|e| Error::Unsupported(format!("{}: HiGHS rejected the LP: {e:?}", data.name)))?;
-    let method = settings.highs_method.option();
+    let method = settings.highs_method.option(lp.cols.len());
     let set = |model: &mut highs::Model, name: &str, value: f64| {
         model
             .try_set_option(name, value)
@@ -70,7 +72,7 @@ pub(super) fn solve(data: &LpData, shape: &LpShape, settings: &LpSettings) -> Re
     Ok(LpSolution {
         kind: shape.kind,
         solver: Solver::Highs,
-        status: format!("{status:?}"),
+        status: format!("{status:?} ({method})"),
         iterations: u32::try_from(iterations).unwrap_or(u32::MAX),
         value: -solved.objective_value(),
         region,
