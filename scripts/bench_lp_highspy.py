@@ -5,8 +5,10 @@
 
 DIR is the folder `luc lp FIXTURE --mps DIR` wrote: optimal.mps and, when luc solves it,
 reliable.mps, the f64 problems luc hands to HiGHS (minimise -r.x, flow rows = rho0, zeta rows <= 0,
-x >= 0). Each is read (timed apart) and solved with the options luc sets: the method, primal and
-dual feasibility tolerances T (default 1e-10, luc's), nothing printed. Prints one line per LP:
+x >= 0). Each is read (timed apart) and solved with the options luc sets: the method (luc's
+`--highs-method auto` is ipm below 20000 variables and pdlp from there on: pass the same), the
+primal and dual feasibility and PDLP optimality tolerances T (default 1e-10, luc's), nothing
+printed. Prints one line per LP:
 the read time, the solve time (`Highs.run`), the status, the iterations and the LP value (the
 negated objective, luc's `value`). highspy is pinned by scripts/native.sh (component highspy).
 """
@@ -41,6 +43,7 @@ def main() -> int:
         h.setOptionValue("solver", a.method)
         h.setOptionValue("primal_feasibility_tolerance", a.tol)
         h.setOptionValue("dual_feasibility_tolerance", a.tol)
+        h.setOptionValue("pdlp_optimality_tolerance", max(a.tol, 1e-10))
         t0 = time.perf_counter()
         h.run()
         t_solve = time.perf_counter() - t0

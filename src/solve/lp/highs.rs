@@ -47,6 +47,14 @@ pub(super) fn solve(data: &LpData, shape: &LpShape, settings: &LpSettings) -> Re
         settings.tolerance,
     )?;
     set(&mut model, "dual_feasibility_tolerance", settings.tolerance)?;
+    // PDLP stops on a relative duality gap (default 1e-7: at 10⁵ states its gap, 1.2e-7 absolute,
+    // failed `luc verify`'s 1e-7); the same tolerance as the feasibility ones, at least HiGHS's
+    // minimum 1e-10.
+    set(
+        &mut model,
+        "pdlp_optimality_tolerance",
+        settings.tolerance.max(1e-10),
+    )?;
     let solved = model.try_solve().map_err(|e| {
         Error::Unsupported(format!(
             "{}: the {} LP was not solved: HiGHS returned {e:?}",
