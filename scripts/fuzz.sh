@@ -3,7 +3,9 @@
 #
 #   scripts/fuzz.sh TARGET [SECONDS]     one target (default 600 s)
 #   scripts/fuzz.sh --all [SECONDS]      every target in turn
-#   scripts/fuzz.sh --brief              every target for 20 s (what CI runs)
+#   scripts/fuzz.sh --brief              the default-feature targets for 20 s each, from a debug
+#                                        build (what CI runs; the safetensors corpus is replayed
+#                                        by the test command's libtorch run instead)
 #
 # Targets: fixture, drn, lp_certificate, hdf5 (default features) and safetensors (needs libtorch,
 # the `deep` feature). Seeds come from fuzz/corpus/TARGET/, findings go to fuzz/out/TARGET/.
@@ -23,23 +25,27 @@ usage() { echo "usage: scripts/fuzz.sh TARGET|--all|--brief [SECONDS]  (targets:
 [ $# -ge 1 ] || usage
 case "$1" in
   --all) want=("${TARGETS[@]}"); secs="${2:-600}" ;;
-  --brief) want=("${TARGETS[@]}"); secs=20 ;;
+  --brief) want=(fixture drn lp_certificate hdf5); secs=20; profile=debug ;;
   *) [[ " ${TARGETS[*]} " == *" $1 "* ]] || usage; want=("$1"); secs="${2:-600}" ;;
 esac
 [[ "$secs" =~ ^[0-9]+$ ]] || usage
+# Long runs fuzz an optimised build; the brief smoke run of CI builds in a fraction of the time.
+profile="${profile:-release}"
+release=(--release)
+[ "$profile" = debug ] && release=()
 command -v cargo-afl >/dev/null || { echo "error: cargo-afl not found: run scripts/native.sh afl" >&2; exit 2; }
 
 # The fuzz crate has its own Cargo.toml; luc's .cargo/config.toml (LIBTORCH) still applies. The
 # libtorch build of the safetensors target has a target folder of its own, so that the default
 # targets stay built without libtorch.
 bin_of() {
-  if [ "$1" = safetensors ]; then echo "fuzz/target/deep/release/$1"; else echo "fuzz/target/release/$1"; fi
+  if [ "$1" = safetensors ]; then echo "fuzz/target/deep/$profile/$1"; else echo "fuzz/target/$profile/$1"; fi
 }
 if [[ " ${want[*]} " != " safetensors " ]]; then
-  (cd fuzz && cargo afl build --release --quiet)
+  (cd fuzz && cargo afl build "${release[@]}" --quiet)
 fi
 if [[ " ${want[*]} " == *" safetensors "* ]]; then
-  (cd fuzz && cargo afl build --release --quiet --features deep --target-dir target/deep --bin safetensors)
+  (cd fuzz && cargo afl build "${release[@]}" --quiet --features deep --target-dir target/deep --bin safetensors)
 fi
 
 found=0
