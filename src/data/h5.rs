@@ -53,9 +53,30 @@ impl ReadOptions {
 struct Reader {
     f: hdf5_pure::File,
     file: String,
+    /// The file's size in bytes.
+    len: u64,
+    /// What the datasets still to be read may declare, in bytes: [`DATA_PER_FILE_BYTE`] times
+    /// the file's size in all, counted down as they are read.
+    budget: std::cell::Cell<u64>,
 }
 
+/// The most data one byte of an HDF5 file can hold: deflate, the filter of D4RL's and Minari's
+/// files, expands by at most 1032:1. A file whose datasets declare more in all (their raw bytes,
+/// element count times element size, plus the values converted) is refused before they are read,
+/// instead of allocating what a corrupt shape or datatype says.
+const DATA_PER_FILE_BYTE: u64 = 1032;
+
 impl Reader {
+    fn new(f: hdf5_pure::File, file: String, len: u64) -> Reader {
+        let budget = std::cell::Cell::new(len.max(4096).saturating_mul(DATA_PER_FILE_BYTE));
+        Reader {
+            f,
+            file,
+            len,
+            budget,
+        }
+    }
+
     fn has(&self, key: &str) -> bool {
         self.f.dataset(key).is_ok()
     }
@@ -66,12 +87,31 @@ impl Reader {
             .map_err(|e| Error::invalid(&self.file, key, format!("missing or unreadable: {e}")))
     }
 
+    /// `(rows, columns)` of a dataset about to be read, charged to the file's budget.
     fn shape(&self, key: &str, ds: &hdf5_pure::Dataset) -> Result<(usize, usize)> {
-        rows_cols(
-            &self.file,
-            key,
-            &ds.shape().map_err(|e| h5err(&self.file, key, e))?,
-        )
+        let shape = ds.shape().map_err(|e| h5err(&self.file, key, e))?;
+        let (n, d) = rows_cols(&self.file, key, &shape)?;
+        // The raw bytes a read materialises (the element size is the file's to declare, and a
+        // corrupt one is as large as a corrupt count) plus the converted values, 8 bytes at most.
+        let elem = ds.element_size().map_err(|e| h5err(&self.file, key, e))?;
+        let bytes = (n as u64)
+            .checked_mul(d as u64)
+            .and_then(|v| v.checked_mul(elem.checked_add(8)?));
+        match bytes {
+            Some(b) if b <= self.budget.get() => {
+                self.budget.set(self.budget.get() - b);
+                Ok((n, d))
+            }
+            _ => Err(Error::invalid(
+                &self.file,
+                key,
+                format!(
+                    "shape {shape:?} declares more data than a file of {} bytes can hold \
+                     (at most {DATA_PER_FILE_BYTE} times its size in all): a corrupt header",
+                    self.len
+                ),
+            )),
+        }
     }
 
     /// `(rows, columns, values)` of a float dataset, as f32.
@@ -169,21 +209,17 @@ pub fn read_d4rl_with(path: &Path, opts: ReadOptions) -> Result<D4rlArrays> {
         path.to_path_buf()
     };
     let file = path.display().to_string();
+    let len = std::fs::metadata(&path).map_err(Error::io(&path))?.len();
     let f = hdf5_pure::File::open_streaming(&path).map_err(|e| h5err(&file, "(file)", e))?;
-    read_file(Reader { f, file }, opts)
+    read_file(Reader::new(f, file, len), opts)
 }
 
 /// [`read_d4rl_with`] on a file's bytes already in memory (`file` names it in errors): the same
 /// layouts and checks, for a caller that holds the bytes (the fuzz targets, a download).
 pub fn read_d4rl_bytes(bytes: Vec<u8>, file: &str, opts: ReadOptions) -> Result<D4rlArrays> {
+    let len = bytes.len() as u64;
     let f = hdf5_pure::File::from_bytes(bytes).map_err(|e| h5err(file, "(file)", e))?;
-    read_file(
-        Reader {
-            f,
-            file: file.to_string(),
-        },
-        opts,
-    )
+    read_file(Reader::new(f, file.to_string(), len), opts)
 }
 
 /// A D4RL file, or a Minari episode file when it has no `observations`.
@@ -437,6 +473,25 @@ pub fn write_d4rl(path: &Path, data: &D4rlArrays) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The fuzzer's findings: corrupt shapes and datatypes that declare gigabytes in a 77 KB file
+    /// are refused on the declaration, naming the dataset, before anything is allocated for them.
+    #[test]
+    fn corrupt_declared_sizes_are_refused_before_reading() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/regressions/hdf5");
+        let mut refused = 0;
+        for e in std::fs::read_dir(&dir).expect("fuzz/regressions/hdf5") {
+            let path = e.expect("entry").path();
+            let bytes = std::fs::read(&path).expect("read");
+            if let Err(e) = read_d4rl_bytes(bytes, "f.hdf5", ReadOptions::ALL) {
+                refused += e.to_string().contains("declares more data than a file of") as usize;
+            }
+        }
+        assert!(
+            refused >= 5,
+            "only {refused} files refused on their declared size"
+        );
+    }
 
     fn sample() -> D4rlArrays {
         let n = 7;
