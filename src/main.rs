@@ -36,7 +36,20 @@ enum Command {
     Deep(cli::deep_info::Args),
 }
 
+/// Restores the default action of SIGPIPE, which the Rust runtime ignores: `luc … | head` then
+/// ends quietly when the reader closes the pipe, as other Unix tools do, instead of panicking in
+/// `print!` on the write that fails.
+#[cfg(unix)]
+fn default_sigpipe() {
+    // SAFETY: called first in `main`, before any other thread exists; SIG_DFL is a valid action.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> ExitCode {
+    #[cfg(unix)]
+    default_sigpipe();
     let args = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {

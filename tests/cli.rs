@@ -1327,6 +1327,43 @@ fn long_chain(n: usize) -> String {
     .to_string()
 }
 
+/// A reader that closes the pipe early (`luc check … | head`) ends luc quietly, by SIGPIPE as
+/// other Unix tools end, never with a panic on the failed write.
+#[cfg(unix)]
+#[test]
+fn a_closed_output_pipe_is_not_a_panic() {
+    use std::io::Read;
+    use std::os::unix::process::ExitStatusExt;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("long-chain.json");
+    std::fs::write(&path, long_chain(3000)).unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_luc"))
+        .args([
+            "check",
+            path.to_str().unwrap(),
+            "--format",
+            "json",
+            "--evidence",
+            "full",
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Far more than a pipe holds is written; the reader takes one byte and leaves.
+    let mut first = [0u8; 1];
+    child.stdout.take().unwrap().read_exact(&mut first).unwrap();
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(
+        out.status.signal(),
+        Some(libc::SIGPIPE),
+        "{:?}: {err}",
+        out.status
+    );
+}
+
 #[test]
 fn json_evidence_is_bounded_by_default_and_full_on_request() {
     let dir = tempfile::tempdir().unwrap();
