@@ -16,57 +16,21 @@
 //! `scripts/bench_lp_highspy.py`): `LUC_LP_WRITE=N:FILE cargo bench --bench lp` writes the
 //! instance of size N to FILE and runs nothing else.
 
+#[path = "lp_instance.rs"]
+mod lp_instance;
+
 use criterion::{BenchmarkId, Criterion};
-use luc::mdp::{DatasetStates, Instance, Policy, Sample, TabularMdp, ZetaSource};
+use luc::mdp::Instance;
 use luc::solve::lp::{LpSettings, SolverChoice, Starts, certify_lp, verify};
 use luc::solve::value_iteration;
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use std::hint::black_box;
 use std::time::Duration;
 
-const M: usize = 4;
 const SIZES: [usize; 3] = [100, 300, 1000];
 
+/// The benchmark's instance of size `n` (seeded by `n`).
 fn instance(n: usize) -> Instance<f64> {
-    let mut rng = ChaCha8Rng::seed_from_u64(n as u64);
-    let q = |rng: &mut ChaCha8Rng| rng.random_range(0..=4) as f64 / 4.0;
-    let reward: Vec<f64> = (0..n * M).map(|_| q(&mut rng)).collect();
-    let zeta: Vec<f64> = (0..n * M).map(|_| q(&mut rng)).collect();
-    let rows: Vec<Vec<(u32, f64)>> = (0..n * M)
-        .map(|_| {
-            let (a, b) = (rng.random_range(0..n) as u32, rng.random_range(0..n) as u32);
-            if a == b {
-                vec![(a, 1.0)]
-            } else {
-                vec![(a.min(b), 0.5), (a.max(b), 0.5)]
-            }
-        })
-        .collect();
-    let names = |p: &str, k: usize| (0..k).map(|i| format!("{p}{i}")).collect::<Vec<_>>();
-    let mdp = TabularMdp::stochastic(names("s", n), names("a", M), 0.9, rows, Some(reward));
-    let dataset = (0..n)
-        .step_by(3)
-        .map(|s| Sample {
-            s,
-            a: 0,
-            r: mdp.reward.as_ref().unwrap()[s * M],
-            next: mdp.transitions(s, 0)[0].0,
-        })
-        .collect();
-    Instance {
-        name: format!("random-{n}"),
-        description: String::new(),
-        policy: Policy::deterministic(M, &vec![0; n]),
-        mdp,
-        dataset,
-        zeta,
-        zeta_source: ZetaSource::Explicit,
-        threshold: Some(0.75),
-        horizon: None,
-        dataset_states: DatasetStates::First,
-        linear: None,
-    }
+    lp_instance::random_lp_instance(n, n as u64)
 }
 
 fn bench(c: &mut Criterion) {

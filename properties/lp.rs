@@ -276,53 +276,9 @@ proptest! {
     }
 }
 
-/// A random MDP as `benches/lp.rs` builds them: `n` states × 4 actions, 2 uniformly random
-/// successors per pair, rewards and ζ on quarters, c = 3/4, γ = 9/10, every third state in
-/// the dataset.
 #[cfg(feature = "highs")]
-fn random_mdp(n: usize, seed: u64) -> Instance<f64> {
-    use luc::mdp::{DatasetStates, Policy, Sample, TabularMdp, ZetaSource};
-    use rand::{Rng, SeedableRng};
-    const M: usize = 4;
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let quarter = |rng: &mut rand_chacha::ChaCha8Rng| rng.random_range(0..=4) as f64 / 4.0;
-    let reward: Vec<f64> = (0..n * M).map(|_| quarter(&mut rng)).collect();
-    let zeta: Vec<f64> = (0..n * M).map(|_| quarter(&mut rng)).collect();
-    let rows: Vec<Vec<(u32, f64)>> = (0..n * M)
-        .map(|_| {
-            let (a, b) = (rng.random_range(0..n) as u32, rng.random_range(0..n) as u32);
-            if a == b {
-                vec![(a, 1.0)]
-            } else {
-                vec![(a.min(b), 0.5), (a.max(b), 0.5)]
-            }
-        })
-        .collect();
-    let names = |p: &str, k: usize| (0..k).map(|i| format!("{p}{i}")).collect::<Vec<_>>();
-    let mdp = TabularMdp::stochastic(names("s", n), names("a", M), 0.9, rows, Some(reward));
-    let dataset = (0..n)
-        .step_by(3)
-        .map(|s| Sample {
-            s,
-            a: 0,
-            r: 0.0,
-            next: mdp.transitions(s, 0)[0].0,
-        })
-        .collect();
-    Instance {
-        name: format!("random-{n}-{seed}"),
-        description: String::new(),
-        policy: Policy::deterministic(M, &vec![0; n]),
-        mdp,
-        dataset,
-        zeta,
-        zeta_source: ZetaSource::Explicit,
-        threshold: Some(0.75),
-        horizon: None,
-        dataset_states: DatasetStates::First,
-        linear: None,
-    }
-}
+#[path = "../benches/lp_instance.rs"]
+mod lp_instance;
 
 /// HiGHS and clarabel agree on random MDPs of a few hundred states (the size where `auto`
 /// switches solvers), both LPs, and both certificates verify.
@@ -330,6 +286,6 @@ fn random_mdp(n: usize, seed: u64) -> Instance<f64> {
 #[test]
 fn highs_agrees_with_clarabel_on_random_mdps() {
     for (n, seed) in [(150, 1), (400, 2)] {
-        solvers_agree(&random_mdp(n, seed), Starts::Dataset).unwrap();
+        solvers_agree(&lp_instance::random_lp_instance(n, seed), Starts::Dataset).unwrap();
     }
 }
