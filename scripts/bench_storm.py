@@ -1,10 +1,10 @@
 #!/usr/bin/env python3
 """Storm against luc on the same DRN files, in one run: Definition 2 end to end.
 
-    .native/venv/bin/python scripts/bench_storm.py LUC_BINARY [--fixtures F.json ...] [--repeats K]
+    .native/venv/bin/python scripts/bench_storm.py LUC_BINARY --fixtures F.json ... [--repeats K]
 
-For each `luc-mdp/1` fixture (default: /work/big/rand-{10000,100000,1000000}.json, written by
-`LUC_BENCH_PEAK=write:N:FILE` of benches/check.rs), `LUC_BINARY export --format drn` writes the
+For each `luc-mdp/1` fixture (the bench instances of N states are written by
+`LUC_BENCH_PEAK=write:N:FILE cargo bench --bench check`), `LUC_BINARY export --format drn` writes the
 chain induced by its policy once; then, on that one file,
 
 * Storm (stormpy, in this process): `build_model_from_drn` (parse + build, doubles or exact
@@ -29,7 +29,6 @@ import tempfile
 import time
 
 PROPERTY = 'P>=1 [ G "reliable" ]'
-DEFAULT = [f"/work/big/rand-{n}.json" for n in (10000, 100000, 1000000)]
 
 
 def storm(path, exact):
@@ -62,7 +61,7 @@ def luc(binary, path, gamma, threshold):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("luc", help="the luc binary (a release build)")
-    ap.add_argument("--fixtures", nargs="+", default=DEFAULT, help="luc-mdp/1 fixtures")
+    ap.add_argument("--fixtures", nargs="+", required=True, help="luc-mdp/1 fixtures")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--dir", help="where the DRN files go (default: a temporary directory)")
     args = ap.parse_args()

@@ -801,7 +801,7 @@ fn parse_body<'t, S: Scalar>(
         }
     };
     let state_names: Vec<String> = (0..n).map(|s| format!("s{s}")).collect();
-    let mdp = TabularMdp::from_csr(state_names, action_names, gamma, offsets, succ, prob);
+    let mdp = TabularMdp::from_csr(state_names, action_names, gamma, offsets, succ, prob, None);
 
     // π
     let (policy, pi_from) = match (tables.policy, want_policy) {

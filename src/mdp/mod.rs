@@ -68,10 +68,6 @@ impl<S: Scalar> TabularMdp<S> {
     ) -> Self {
         let (n, m) = (state_names.len(), action_names.len());
         assert_eq!(rows.len(), n * m, "transition table has the wrong size");
-        if rows.iter().all(|r| r.len() == 1) {
-            let next = rows.iter().map(|r| r[0].0).collect();
-            return Self::deterministic(state_names, action_names, gamma, next, reward);
-        }
         let mut offsets = Vec::with_capacity(rows.len() + 1);
         let mut succ = Vec::new();
         let mut prob = Vec::new();
@@ -83,17 +79,15 @@ impl<S: Scalar> TabularMdp<S> {
             }
             offsets.push(succ.len());
         }
-        TabularMdp {
-            n_states: n,
-            n_actions: m,
+        Self::from_csr(
             state_names,
             action_names,
             gamma,
-            offsets: Some(offsets),
+            offsets,
             succ,
             prob,
             reward,
-        }
+        )
     }
 
     /// A stochastic MDP from its table in compressed rows: pair `k = s·m+a` owns
@@ -107,6 +101,7 @@ impl<S: Scalar> TabularMdp<S> {
         offsets: Vec<usize>,
         succ: Vec<u32>,
         prob: Vec<S>,
+        reward: Option<Vec<S>>,
     ) -> Self {
         let (n, m) = (state_names.len(), action_names.len());
         assert_eq!(offsets.len(), n * m + 1, "offset table has the wrong size");
@@ -116,7 +111,7 @@ impl<S: Scalar> TabularMdp<S> {
             "successors and probabilities differ in length"
         );
         if succ.len() == n * m && offsets.windows(2).all(|w| w[1] == w[0] + 1) {
-            return Self::deterministic(state_names, action_names, gamma, succ, None);
+            return Self::deterministic(state_names, action_names, gamma, succ, reward);
         }
         TabularMdp {
             n_states: n,
@@ -127,7 +122,7 @@ impl<S: Scalar> TabularMdp<S> {
             offsets: Some(offsets),
             succ,
             prob,
-            reward: None,
+            reward,
         }
     }
 
