@@ -122,7 +122,7 @@ proptest! {
             }
         }
         let d_list = dataset_states(n, &inst.dataset, inst.dataset_states);
-        let v = check_cond2_empirical(n, &inst.policy, &inst.zeta_pi(), &inst.dataset, &d_list, 1e-9);
+        let v = check_cond2_empirical(&inst.policy, &inst.zeta_pi(), &inst.dataset, &d_list, 1e-9);
         prop_assert_eq!(v.cond2, Tri::from_bool(bad.is_empty()));
         let got: BTreeSet<_> = v.violations.iter().map(|x| (x.state, x.action, x.successor)).collect();
         prop_assert_eq!(got.len(), v.violations.len(), "duplicate violations");
@@ -146,7 +146,7 @@ proptest! {
         let d = dataset_states(n, &inst.dataset, inst.dataset_states);
         let zp = inst.zeta_pi();
         let t = check_lyapunov(&inst.mdp, &inst.policy, &zp, &g::threshold(&inst), &d, 1e-9);
-        let e = check_cond2_empirical(n, &inst.policy, &zp, &inst.dataset, &d, 1e-9);
+        let e = check_cond2_empirical(&inst.policy, &zp, &inst.dataset, &d, 1e-9);
         prop_assert!(e.unlogged_support_pairs.is_empty());
         prop_assert_eq!(e.cond2, t.cond2);
         let tv: BTreeSet<_> = t.cond2_violations.iter().map(|x| (x.state, x.action, x.successor)).collect();
@@ -165,7 +165,7 @@ proptest! {
         let d = dataset_states(n, &inst.dataset, inst.dataset_states);
         let zp = inst.zeta_pi();
         let t = check_lyapunov(&inst.mdp, &inst.policy, &zp, &g::threshold(inst), &d, 1e-9);
-        let e = check_cond2_empirical(n, &inst.policy, &zp, &inst.dataset, &d, 1e-9);
+        let e = check_cond2_empirical(&inst.policy, &zp, &inst.dataset, &d, 1e-9);
         let tv: BTreeSet<_> = t.cond2_violations.iter().map(|x| (x.state, x.action, x.successor)).collect();
         let ev: BTreeSet<_> = e.violations.iter().map(|x| (x.state, x.action, x.successor)).collect();
         prop_assert!(ev.is_subset(&tv), "empirical {:?} ⊄ true {:?}", ev, tv);
@@ -229,7 +229,7 @@ fn a_successor_outside_supp_p_makes_the_empirical_reading_stricter() {
         let d = dataset_states(n, &inst.dataset, inst.dataset_states);
         let zp = inst.zeta_pi();
         let t = check_lyapunov(&inst.mdp, &inst.policy, &zp, &g::threshold(inst), &d, 0.0);
-        let e = check_cond2_empirical(n, &inst.policy, &zp, &inst.dataset, &d, 0.0);
+        let e = check_cond2_empirical(&inst.policy, &zp, &inst.dataset, &d, 0.0);
         let tv: BTreeSet<_> = t
             .cond2_violations
             .iter()

@@ -322,9 +322,25 @@ pub fn ser_opt<S: Scalar, Se: serde::Serializer>(
     serde::Serialize::serialize(&v.as_ref().map(|x| x.to_json()), s)
 }
 
+/// A slice of scalars that serialises as the list of their [`Scalar::to_json`] forms, one at a
+/// time, so that a serialiser that keeps only part of a list converts only that part.
+pub struct Scalars<'a, S>(pub &'a [S]);
+
+impl<S: Scalar> serde::Serialize for Scalars<'_, S> {
+    fn serialize<Se: serde::Serializer>(&self, s: Se) -> Result<Se::Ok, Se::Error> {
+        struct One<'a, S>(&'a S);
+        impl<S: Scalar> serde::Serialize for One<'_, S> {
+            fn serialize<Se: serde::Serializer>(&self, s: Se) -> Result<Se::Ok, Se::Error> {
+                self.0.to_json().serialize(s)
+            }
+        }
+        s.collect_seq(self.0.iter().map(One))
+    }
+}
+
 /// Serialises a slice of scalars.
 pub fn ser_vec<S: Scalar, Se: serde::Serializer>(v: &[S], s: Se) -> Result<Se::Ok, Se::Error> {
-    serde::Serialize::serialize(&v.iter().map(|x| x.to_json()).collect::<Vec<_>>(), s)
+    serde::Serialize::serialize(&Scalars(v), s)
 }
 
 /// Serialises an optional vector of scalars.
@@ -332,11 +348,7 @@ pub fn ser_opt_vec<S: Scalar, Se: serde::Serializer>(
     v: &Option<Vec<S>>,
     s: Se,
 ) -> Result<Se::Ok, Se::Error> {
-    serde::Serialize::serialize(
-        &v.as_ref()
-            .map(|x| x.iter().map(|y| y.to_json()).collect::<Vec<_>>()),
-        s,
-    )
+    serde::Serialize::serialize(&v.as_deref().map(Scalars), s)
 }
 
 #[cfg(test)]

@@ -15,6 +15,17 @@ pub struct Phase {
     pub seconds: f64,
     /// The process's peak resident memory at the end of the phase, in bytes.
     pub peak_bytes: Option<u64>,
+    /// The parts that ran side by side within the phase (on separate threads), each with its
+    /// own wall time; the phase's time is that of the longest thread, not their sum.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub parts: Vec<(String, f64)>,
+}
+
+/// Runs `f` and returns its value with `name` and its wall time, for [`Phases::mark_parts`].
+pub fn timed<T>(name: &str, f: impl FnOnce() -> T) -> (T, (String, f64)) {
+    let t0 = Instant::now();
+    let v = f();
+    (v, (name.to_string(), t0.elapsed().as_secs_f64()))
 }
 
 /// A recorder of consecutive phases: each [`Phases::mark`] closes the phase that began at the
@@ -44,11 +55,17 @@ impl Phases {
 
     /// Ends the current phase under `name` and starts the next.
     pub fn mark(&mut self, name: impl Into<String>) {
+        self.mark_parts(name, Vec::new());
+    }
+
+    /// Ends the current phase under `name`, whose `parts` ran side by side (see [`timed`]).
+    pub fn mark_parts(&mut self, name: impl Into<String>, parts: Vec<(String, f64)>) {
         let now = Instant::now();
         self.rows.push(Phase {
             name: name.into(),
             seconds: now.duration_since(self.last).as_secs_f64(),
             peak_bytes: peak_resident_bytes(),
+            parts,
         });
         self.last = now;
     }
@@ -96,6 +113,9 @@ impl Phases {
                     0.0
                 }
             ));
+            for (part, seconds) in &p.parts {
+                out.push_str(&format!("| ↳ {part} (concurrent) | {seconds:.3} | | | |\n"));
+            }
         }
         let peak = self
             .rows
@@ -125,11 +145,19 @@ mod tests {
         let v = p.time("first", || (0..1000u64).sum::<u64>());
         assert_eq!(v, 499_500);
         p.mark("second");
+        let ((a, b), (pa, pb)) = {
+            let (a, pa) = timed("left", || 1);
+            let (b, pb) = timed("right", || 2);
+            ((a, b), (pa, pb))
+        };
+        assert_eq!((a, b), (1, 2));
+        p.mark_parts("both", vec![pa, pb]);
         let names: Vec<&str> = p.rows().iter().map(|r| r.name.as_str()).collect();
-        assert_eq!(names, ["first", "second"]);
+        assert_eq!(names, ["first", "second", "both"]);
         assert!(p.rows().iter().all(|r| r.seconds >= 0.0));
         let md = p.markdown();
         assert!(md.contains("| first |") && md.contains("| second |") && md.contains("**total**"));
+        assert!(md.contains("| ↳ left (concurrent) |") && md.contains("| ↳ right (concurrent) |"));
         if cfg!(target_os = "linux") {
             assert!(peak_resident_bytes().is_some_and(|b| b > 0));
         }

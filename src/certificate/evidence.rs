@@ -2,9 +2,10 @@
 //! claim's statement, reading, status and evidence. [`super::certify`] runs the checkers and calls
 //! these in the certificate's order; none of them decides anything the checkers did not.
 
-use super::{Claim, to_value};
-use crate::mdp::{DatasetStates, EmpiricalModel, Instance, ZetaSource};
-use crate::num::{Scalar, Tri};
+use super::Claim;
+use super::bounded::Cuts;
+use crate::mdp::{DatasetStates, Instance, LoggedSupport, ZetaSource};
+use crate::num::{Scalar, Scalars, Tri};
 use crate::theory::Trajectory;
 use crate::theory::lemma2::Lemma2Verdict;
 use crate::theory::lyapunov::{Def3EmpiricalVerdict, Def3Verdict};
@@ -44,7 +45,7 @@ impl<'a> OverD<'a> {
 
 /// `def1.region`: Def. 1 (Eq. 2), the reliable region `G_f(π) = { s : ζ_f(s,π) ≤ c }`. A
 /// computation, so it holds unless some state is within the f64 tolerance of c.
-pub(super) fn claim_def1_region<S: Scalar>(g: &Region<S>) -> Claim {
+pub(super) fn claim_def1_region<S: Scalar>(g: &Region<S>, ev: &Cuts) -> Claim {
     Claim::new(
         "G_f(π) = { s : ζ_f(s,π) ≤ c }, ζ_f(s,π) = E_{a∼π(·|s)} ζ_f(s,a)",
         "Eq. 2",
@@ -55,20 +56,26 @@ pub(super) fn claim_def1_region<S: Scalar>(g: &Region<S>) -> Claim {
         },
         json!({
             "threshold": g.threshold.to_json(),
-            "inside": g.inside, "outside": g.outside, "undecided": g.undecided,
-            "zeta_pi": g.zeta_pi.iter().map(|z| z.to_json()).collect::<Vec<_>>(),
+            "inside": ev.at("inside", &g.inside),
+            "outside": ev.at("outside", &g.outside),
+            "undecided": ev.at("undecided", &g.undecided),
+            "zeta_pi": ev.at("zeta_pi", &Scalars(&g.zeta_pi)),
         }),
     )
 }
 
 /// `def2.reliable`: Def. 2, π never leaves G from a start in `D ∩ G`, read over the supports of
 /// π and P. Vacuous when `D ∩ G = ∅`.
-pub(super) fn claim_def2_reliable<S: Scalar>(def2: &Def2Verdict<S>, on: &OverD) -> Claim {
+pub(super) fn claim_def2_reliable<S: Scalar>(
+    def2: &Def2Verdict<S>,
+    on: &OverD,
+    ev: &Cuts,
+) -> Claim {
     let c = Claim::new(
         "∀ s ∈ D ∩ G_f(π), every s_t ∈ supp P(s_t | s₀ = s, π) lies in G_f(π)",
         format!("{}; reachability over the supports of π and P", on.reading),
         def2.holds,
-        to_value(def2),
+        ev.at("", def2),
     );
     if def2.starts.is_empty() {
         // D ∩ G = ∅: the quantifier ranges over nothing.
@@ -80,8 +87,18 @@ pub(super) fn claim_def2_reliable<S: Scalar>(def2: &Def2Verdict<S>, on: &OverD) 
 
 /// `def2.strong`: a strengthening of Def. 2, `D ⊆ G` and every state reachable from D stays in
 /// G (Def. 2 starts only from `D ∩ G`). Vacuous when D = ∅.
-pub(super) fn claim_def2_strong<S: Scalar>(inst: &Instance<S>, g: &Region<S>, on: &OverD) -> Claim {
+pub(super) fn claim_def2_strong<S: Scalar>(
+    inst: &Instance<S>,
+    g: &Region<S>,
+    on: &OverD,
+    ev: &Cuts,
+) -> Claim {
     let (holds, exit) = strongly_reliable(inst, g, on.d);
+    let outside: Vec<usize> =
+        on.d.iter()
+            .copied()
+            .filter(|&s| g.member[s] != Tri::True)
+            .collect();
     on.quantified(Claim::new(
         "D ⊆ G_f(π), and every s_t ∈ supp P(s_t | s₀ = s, π) for s ∈ D lies in G_f(π)",
         format!(
@@ -89,7 +106,10 @@ pub(super) fn claim_def2_strong<S: Scalar>(inst: &Instance<S>, g: &Region<S>, on
             on.reading
         ),
         holds,
-        json!({ "outside_g_in_d": on.d.iter().copied().filter(|&s| g.member[s] != Tri::True).collect::<Vec<_>>(), "exit": to_value(&exit) }),
+        json!({
+            "outside_g_in_d": ev.at("outside_g_in_d", &outside),
+            "exit": ev.at("exit", &exit),
+        }),
     ))
 }
 
@@ -120,18 +140,18 @@ fn strongly_reliable<S: Scalar>(
 }
 
 /// `def3.cond1`: Def. 3 (1), `ζ_f(s,π) ≤ c` on D. Vacuous when D = ∅.
-pub(super) fn claim_def3_cond1<S: Scalar>(def3: &Def3Verdict<S>, on: &OverD) -> Claim {
+pub(super) fn claim_def3_cond1<S: Scalar>(def3: &Def3Verdict<S>, on: &OverD, ev: &Cuts) -> Claim {
     on.quantified(Claim::new(
         "∀ s ∈ D: ζ_f(s,π) ≤ c",
         on.reading.clone(),
         def3.cond1,
-        json!({ "violations": to_value(&def3.cond1_violations) }),
+        json!({ "violations": ev.at("violations", &def3.cond1_violations) }),
     ))
 }
 
 /// `def3.cond2`: Def. 3 (2), Eq. 3, the one-step Lyapunov decrease on D; M is the deterministic
 /// transition or, in a stochastic MDP, every successor in the support. Vacuous when D = ∅.
-pub(super) fn claim_def3_cond2<S: Scalar>(def3: &Def3Verdict<S>, on: &OverD) -> Claim {
+pub(super) fn claim_def3_cond2<S: Scalar>(def3: &Def3Verdict<S>, on: &OverD, ev: &Cuts) -> Claim {
     on.quantified(Claim::new(
         "∀ s ∈ D: max_{â ∈ supp π(·|s)} ζ_f(M(s,â),π) ≤ ζ_f(s,π)",
         format!(
@@ -144,7 +164,7 @@ pub(super) fn claim_def3_cond2<S: Scalar>(def3: &Def3Verdict<S>, on: &OverD) -> 
             }
         ),
         def3.cond2,
-        json!({ "violations": to_value(&def3.cond2_violations) }),
+        json!({ "violations": ev.at("violations", &def3.cond2_violations) }),
     ))
 }
 
@@ -164,6 +184,7 @@ pub(super) fn claim_def3_exists<S: Scalar>(
     inst: &Instance<S>,
     exists: &ExistsVerdict<S>,
     on: &OverD,
+    ev: &Cuts,
 ) -> Claim {
     on.quantified(Claim::new(
         "∃ π: π is a Lyapunov policy (Def. 3 (1) ∧ (2)) for this f, D and c",
@@ -178,7 +199,7 @@ pub(super) fn claim_def3_exists<S: Scalar>(
             }
         ),
         exists.exists,
-        to_value(exists),
+        ev.at("", exists),
     ))
 }
 
@@ -190,6 +211,7 @@ pub(super) fn claim_def3_empirical<S: Scalar>(
     def3: &Def3Verdict<S>,
     emp: &Def3EmpiricalVerdict<S>,
     on: &OverD,
+    ev: &Cuts,
 ) -> Claim {
     let c = Claim::new(
         "∀ s ∈ D, â ∈ supp π(·|s), s' with N(s,â,s') > 0: ζ_f(s',π) ≤ ζ_f(s,π)",
@@ -203,10 +225,10 @@ pub(super) fn claim_def3_empirical<S: Scalar>(
         ),
         emp.cond2,
         json!({
-            "violations": to_value(&emp.violations),
+            "violations": ev.at("violations", &emp.violations),
             "logged_support_pairs": emp.logged_support_pairs,
-            "unlogged_support_pairs": to_value(&emp.unlogged_support_pairs),
-            "unseen_successors": unseen_successors(inst, on.d),
+            "unlogged_support_pairs": ev.at("unlogged_support_pairs", &emp.unlogged_support_pairs),
+            "unseen_successors": ev.at("unseen_successors", &unseen_successors(inst, on.d)),
             "lyapunov": def3.cond1.and(emp.cond2),
         }),
     );
@@ -222,16 +244,16 @@ pub(super) fn claim_def3_empirical<S: Scalar>(
 /// D never shows: what the empirical reading of Def. 3 (2) cannot see.
 fn unseen_successors<S: Scalar>(inst: &Instance<S>, d: &[usize]) -> Vec<Value> {
     let mdp = &inst.mdp;
-    let model = EmpiricalModel::new(mdp.n_states, mdp.n_actions, &inst.dataset);
+    let logged = LoggedSupport::new(&inst.dataset);
     d.iter()
         .flat_map(|&s| inst.policy.support(s).map(move |a| (s, a)))
-        .filter(|&(s, a)| model.visited(s, a))
+        .filter(|&(s, a)| logged.logged(s, a))
         .flat_map(|(s, a)| {
-            let logged = &model.next[s * mdp.n_actions + a];
+            let seen: Vec<usize> = logged.successors(s, a).collect();
             mdp.support(s, a)
                 .iter()
                 .map(|&t| t as usize)
-                .filter(|t| !logged.iter().any(|e| e.0 == *t))
+                .filter(|t| seen.binary_search(t).is_err())
                 .map(move |t| json!({ "state": s, "action": a, "successor": t }))
                 .collect::<Vec<_>>()
         })
@@ -241,12 +263,12 @@ fn unseen_successors<S: Scalar>(inst: &Instance<S>, d: &[usize]) -> Vec<Value> {
 /// `thm1.literal`: Thm. 1 as printed (proof in App. A.1, Eq. 13), a Lyapunov policy of a
 /// deterministic MDP is reliable. Vacuous when π is not Lyapunov, not applicable to a stochastic
 /// MDP; `holds: false` exactly on a counterexample.
-pub(super) fn claim_thm1_literal(thm1: &LiteralVerdict) -> Claim {
+pub(super) fn claim_thm1_literal(thm1: &LiteralVerdict, ev: &Cuts) -> Claim {
     let mut c = Claim::new(
         "In a deterministic MDP, a Lyapunov policy (Def. 3) is reliable (Def. 2)",
         "as printed; not applicable to stochastic MDPs",
         thm1.implication.holds,
-        to_value(thm1),
+        ev.at("", thm1),
     );
     c.counterexample = thm1.implication.counterexample;
     c = c.implication(thm1.implication.hypothesis);
@@ -262,12 +284,13 @@ pub(super) fn claim_thm1_literal(thm1: &LiteralVerdict) -> Claim {
 pub(super) fn claim_thm1_reachable<S: Scalar>(
     thm1_r: &ReachableVerdict<S>,
     def2: &Def2Verdict<S>,
+    ev: &Cuts,
 ) -> Claim {
     let mut c = Claim::new(
         "If ζ(s',π) ≤ ζ(s,π) for every s reachable from D ∩ G under π, â ∈ supp π(·|s), s' ∈ supp P(·|s,â), then π is reliable",
         "proved variant (theory/thm1.md); any MDP, Def. 3 (1) not needed",
         thm1_r.implication.holds,
-        to_value(thm1_r),
+        ev.at("", thm1_r),
     );
     c.counterexample = thm1_r.implication.counterexample;
     c = c.implication(thm1_r.implication.hypothesis);
@@ -280,7 +303,7 @@ pub(super) fn claim_thm1_reachable<S: Scalar>(
 /// `lemma2.identity`: Lemma 2 (Eq. 29–32), the telescoping identity of the risk, for every T by
 /// induction and cross-checked on every prefix up to the horizon. Not applicable when every term
 /// divides by `ζ₀γ^T = 0`.
-pub(super) fn claim_lemma2_identity<S: Scalar>(lemma2: &Lemma2Verdict<S>) -> Claim {
+pub(super) fn claim_lemma2_identity<S: Scalar>(lemma2: &Lemma2Verdict<S>, ev: &Cuts) -> Claim {
     let mut c = Claim::new(
         "Risk(π)|_{s₀,a₀} = sup_T E[ζ_T/ζ₀] = sup_T E[(Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] + ζ₀)/(ζ₀γ^T)]",
         format!(
@@ -299,7 +322,7 @@ pub(super) fn claim_lemma2_identity<S: Scalar>(lemma2: &Lemma2Verdict<S>) -> Cla
             }
         ),
         lemma2.holds,
-        to_value(lemma2),
+        ev.at("", lemma2),
     );
     c.counterexample = lemma2.holds.is_false();
     if lemma2.pairs_checked == 0 || lemma2.expectation_identities_checked == 0 {
@@ -312,7 +335,11 @@ pub(super) fn claim_lemma2_identity<S: Scalar>(lemma2: &Lemma2Verdict<S>) -> Cla
 /// `prop3.bound`: Prop. 3 (Eq. 72–81), its bound (Eq. 78–81) for every T under the paper's
 /// hypothesis, for the given π. Vacuous when D = ∅ or the hypothesis fails; `bounded` when only
 /// the step cap left it undecided.
-pub(super) fn claim_prop3_bound<S: Scalar>(prop3: &Prop3Verdict<S>, on: &OverD) -> Claim {
+pub(super) fn claim_prop3_bound<S: Scalar>(
+    prop3: &Prop3Verdict<S>,
+    on: &OverD,
+    ev: &Cuts,
+) -> Claim {
     let mut c = Claim::new(
         "If E_{d(s₀)} ζ(s₀,π) ≤ c then ∀ s ∈ D, T ≥ 1: E Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] ≤ (1−γ^T)/(1−γ)·max_{s∈D}(γ E ζ(s',π) − ζ(s,π))",
         format!(
@@ -321,7 +348,7 @@ pub(super) fn claim_prop3_bound<S: Scalar>(prop3: &Prop3Verdict<S>, on: &OverD) 
             on.reading
         ),
         prop3.hypothesis.implies(prop3.bound),
-        to_value(prop3),
+        ev.at("", prop3),
     );
     c.counterexample = prop3.hypothesis.is_true() && prop3.bound.is_false();
     c = c.implication(prop3.hypothesis);
@@ -370,12 +397,12 @@ fn prop3_coverage<S: Scalar>(prop3: &Prop3Verdict<S>) -> String {
 /// `prop1.existence`: Prop. 1, coverage of the optimal policy implies that a reliable policy
 /// exists (existence decided via the greatest invariant set W). Not applicable when π* is unknown
 /// and no reliable policy was found.
-pub(super) fn claim_prop1_existence<S: Scalar>(prop1: &Prop1Verdict<S>) -> Claim {
+pub(super) fn claim_prop1_existence<S: Scalar>(prop1: &Prop1Verdict<S>, ev: &Cuts) -> Claim {
     let mut c = Claim::new(
         "If sup π*(a|s)/π_β(a|s) ≤ C* (coverage of the optimal policy) then a reliable policy exists",
         "coverage read on the dataset states; existence decided via the greatest invariant set W",
         prop1.implication.holds,
-        to_value(prop1),
+        ev.at("", prop1),
     );
     c.counterexample = prop1.implication.counterexample;
     c = c.implication(prop1.implication.hypothesis);

@@ -17,6 +17,7 @@
 //! [`certify`] runs the checkers of [`crate::theory`]; `evidence` turns each verdict into its
 //! claim's entry, one function per claim; [`markdown`] renders a report for a person.
 
+mod bounded;
 pub mod claims;
 mod evidence;
 pub mod markdown;
@@ -37,7 +38,7 @@ use crate::theory::region::{Region, reliable_region};
 use crate::theory::reliable::{Def2Verdict, check_reliable};
 use crate::theory::thm1::{LiteralVerdict, ReachableVerdict, literal, reachable};
 use crate::theory::{Settings, Trajectory};
-use crate::timing::Phases;
+use crate::timing::{Phases, timed};
 use evidence::{
     OverD, claim_def1_region, claim_def2_reliable, claim_def2_strong, claim_def3_cond1,
     claim_def3_cond2, claim_def3_empirical, claim_def3_exists, claim_def3_lyapunov,
@@ -196,54 +197,6 @@ impl Default for Evidence {
     }
 }
 
-/// Cuts every list of a claim's evidence to its first `k` items and records each cut, by its
-/// path in the evidence (`reachable`, `blocking[0].reasons`), as `truncated: {path: {"shown": k,
-/// "total": n}}`. Trajectories (objects with `states`, `actions` and `zeta_pi`) are kept whole:
-/// a counterexample is shown in full.
-fn bound_evidence(evidence: &mut Value, k: usize) {
-    fn walk(v: &mut Value, k: usize, path: &str, cut: &mut serde_json::Map<String, Value>) {
-        match v {
-            Value::Array(items) => {
-                if items.len() > k {
-                    cut.insert(path.into(), json!({ "shown": k, "total": items.len() }));
-                    items.truncate(k);
-                }
-                for (i, x) in items.iter_mut().enumerate() {
-                    walk(x, k, &format!("{path}[{i}]"), cut);
-                }
-            }
-            Value::Object(map) => {
-                let trajectory = ["states", "actions", "zeta_pi"]
-                    .iter()
-                    .all(|f| map.contains_key(*f));
-                if trajectory {
-                    return;
-                }
-                for (key, x) in map.iter_mut() {
-                    let p = if path.is_empty() {
-                        key.clone()
-                    } else {
-                        format!("{path}.{key}")
-                    };
-                    walk(x, k, &p, cut);
-                }
-            }
-            _ => {}
-        }
-    }
-    let mut cut = serde_json::Map::new();
-    walk(evidence, k, "", &mut cut);
-    if !cut.is_empty()
-        && let Value::Object(map) = evidence
-    {
-        map.insert("truncated".into(), Value::Object(cut));
-    }
-}
-
-fn to_value<T: Serialize>(v: &T) -> Value {
-    serde_json::to_value(v).unwrap_or(Value::Null)
-}
-
 /// Replays a Def. 2 counterexample: it must start in `D ∩ G`, follow the support of π and P, and
 /// end outside `G`. A certificate never reports a trajectory that fails this.
 pub fn replay_exit<S: Scalar>(
@@ -302,54 +255,112 @@ pub fn certify_with<S: Scalar>(
     phases.mark("def2.reliable");
     let def3 = check_lyapunov(mdp, pi, &zp, &c, &d, tol);
     phases.mark("def3.cond1, def3.cond2");
-    let def3_exists = check_exists(mdp, &inst.zeta, &c, &d, tol);
+    let thm1 = literal(mdp, &def3, &def2, &d);
+    let thm1_r = reachable(mdp, pi, &zp, &def2, &d, tol);
+    phases.mark("thm1.literal, thm1.reachable");
+    // The remaining checkers are independent of each other: two threads, split so that each
+    // does about half of the work on a large model.
+    let weights = start_weights(&inst.dataset);
+    let (max_steps, work_budget) = (settings.max_steps, settings.work_budget);
+    let (
+        ((def3_exists, t_exists), (prop1, t_prop1)),
+        ((lemma2, t_lemma2), (prop3, t_prop3), (def3_emp, t_emp)),
+    ) = rayon::join(
+        || {
+            (
+                timed("def3.exists", || check_exists(mdp, &inst.zeta, &c, &d, tol)),
+                timed("prop1.existence", || {
+                    check_prop1(mdp, &inst.zeta, &c, &inst.dataset, &d, tol)
+                }),
+            )
+        },
+        || {
+            (
+                timed("lemma2.identity", || {
+                    check_lemma2(mdp, pi, &inst.zeta, &d, horizon, settings.path_budget, tol)
+                }),
+                timed("prop3.bound", || {
+                    check_prop3(mdp, pi, &zp, &c, &d, &weights, max_steps, work_budget, tol)
+                }),
+                timed("def3.empirical", || {
+                    check_cond2_empirical(pi, &zp, &inst.dataset, &d, tol)
+                }),
+            )
+        },
+    );
     if S::EXACT && def3_exists.witness.is_some() && !def3_exists.witness_lyapunov.is_true() {
         return Err(Error::Unsupported(
             "internal: a def3.exists witness failed its replay".into(),
         ));
     }
-    phases.mark("def3.exists");
-    let def3_emp = check_cond2_empirical(mdp.n_states, pi, &zp, &inst.dataset, &d, tol);
-    phases.mark("def3.empirical");
-    let thm1 = literal(mdp, &def3, &def2, &d);
-    let thm1_r = reachable(mdp, pi, &zp, &def2, &d, tol);
-    phases.mark("thm1.literal, thm1.reachable");
-    let lemma2 = check_lemma2(mdp, pi, &inst.zeta, &d, horizon, settings.path_budget, tol);
-    phases.mark("lemma2.identity");
-    let weights = start_weights(&inst.dataset);
-    let (max_steps, work_budget) = (settings.max_steps, settings.work_budget);
-    let prop3 = check_prop3(mdp, pi, &zp, &c, &d, &weights, max_steps, work_budget, tol);
-    phases.mark("prop3.bound");
-    let prop1 = check_prop1(mdp, &inst.zeta, &c, &inst.dataset, &d, tol);
-    phases.mark("prop1.existence");
+    phases.mark_parts(
+        "def3.exists, def3.empirical, lemma2, prop3, prop1 (2 threads)",
+        vec![t_exists, t_prop1, t_lemma2, t_prop3, t_emp],
+    );
 
     let on = OverD::new(&d, inst.dataset_states);
-    let mut claims = IndexMap::from([
-        (ClaimId::Def1Region, claim_def1_region(&g)),
-        (ClaimId::Def2Reliable, claim_def2_reliable(&def2, &on)),
-        (ClaimId::Def2Strong, claim_def2_strong(inst, &g, &on)),
-        (ClaimId::Def3Cond1, claim_def3_cond1(&def3, &on)),
-        (ClaimId::Def3Cond2, claim_def3_cond2(&def3, &on)),
-        (ClaimId::Def3Lyapunov, claim_def3_lyapunov(&def3, &on)),
+    let limit = match evidence {
+        Evidence::Bounded(k) => Some(k),
+        Evidence::Full => None,
+    };
+    // Each claim's evidence is written with its lists cut as they are serialised.
+    let claim = |build: &dyn Fn(&bounded::Cuts) -> Claim| {
+        let cuts = bounded::Cuts::new(limit);
+        let mut c = build(&cuts);
+        cuts.finish(&mut c.evidence);
+        c
+    };
+    let claims = IndexMap::from([
+        (ClaimId::Def1Region, claim(&|ev| claim_def1_region(&g, ev))),
+        (
+            ClaimId::Def2Reliable,
+            claim(&|ev| claim_def2_reliable(&def2, &on, ev)),
+        ),
+        (
+            ClaimId::Def2Strong,
+            claim(&|ev| claim_def2_strong(inst, &g, &on, ev)),
+        ),
+        (
+            ClaimId::Def3Cond1,
+            claim(&|ev| claim_def3_cond1(&def3, &on, ev)),
+        ),
+        (
+            ClaimId::Def3Cond2,
+            claim(&|ev| claim_def3_cond2(&def3, &on, ev)),
+        ),
+        (
+            ClaimId::Def3Lyapunov,
+            claim(&|_| claim_def3_lyapunov(&def3, &on)),
+        ),
         (
             ClaimId::Def3Exists,
-            claim_def3_exists(inst, &def3_exists, &on),
+            claim(&|ev| claim_def3_exists(inst, &def3_exists, &on, ev)),
         ),
         (
             ClaimId::Def3Empirical,
-            claim_def3_empirical(inst, &def3, &def3_emp, &on),
+            claim(&|ev| claim_def3_empirical(inst, &def3, &def3_emp, &on, ev)),
         ),
-        (ClaimId::Thm1Literal, claim_thm1_literal(&thm1)),
-        (ClaimId::Thm1Reachable, claim_thm1_reachable(&thm1_r, &def2)),
-        (ClaimId::Lemma2Identity, claim_lemma2_identity(&lemma2)),
-        (ClaimId::Prop3Bound, claim_prop3_bound(&prop3, &on)),
-        (ClaimId::Prop1Existence, claim_prop1_existence(&prop1)),
+        (
+            ClaimId::Thm1Literal,
+            claim(&|ev| claim_thm1_literal(&thm1, ev)),
+        ),
+        (
+            ClaimId::Thm1Reachable,
+            claim(&|ev| claim_thm1_reachable(&thm1_r, &def2, ev)),
+        ),
+        (
+            ClaimId::Lemma2Identity,
+            claim(&|ev| claim_lemma2_identity(&lemma2, ev)),
+        ),
+        (
+            ClaimId::Prop3Bound,
+            claim(&|ev| claim_prop3_bound(&prop3, &on, ev)),
+        ),
+        (
+            ClaimId::Prop1Existence,
+            claim(&|ev| claim_prop1_existence(&prop1, ev)),
+        ),
     ]);
-    if let Evidence::Bounded(k) = evidence {
-        for claim in claims.values_mut() {
-            bound_evidence(&mut claim.evidence, k);
-        }
-    }
     let certificate = Certificate {
         format: FORMAT,
         fixture: inst.name.clone(),
@@ -481,5 +492,57 @@ pub fn certify_any(
         AnyInstance::Float(i) => {
             certify(i, settings).map(|r| (render(i, &r, format), r.certificate.summary.exit_code))
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Evidence, Instance, Phases, Settings, bounded, certify_with};
+    use crate::fixture::{AnyInstance, parse};
+    use crate::num::Scalar;
+
+    /// Every claim's bounded evidence, cut as it is written, is the full evidence with every list
+    /// cut afterwards: for every built-in example and counterexample fixture, and limits small
+    /// enough to cut their lists.
+    #[test]
+    fn bounded_evidence_is_the_full_evidence_cut() {
+        fn compare<S: Scalar>(inst: &Instance<S>, name: &str) -> usize {
+            let settings = Settings::default();
+            let full = certify_with(inst, &settings, Evidence::Full, &mut Phases::new()).unwrap();
+            let mut cut_somewhere = 0;
+            for k in [0, 1, 2, 3, 20] {
+                let b = certify_with(inst, &settings, Evidence::Bounded(k), &mut Phases::new())
+                    .unwrap();
+                for (id, claim) in &full.certificate.claims {
+                    let mut reference = claim.evidence.clone();
+                    bounded::tests::cut_lists(&mut reference, k);
+                    let got = &b.certificate.claims[id].evidence;
+                    assert_eq!(got, &reference, "{name}: {id}, k = {k}");
+                    cut_somewhere += got.get("truncated").is_some() as usize;
+                }
+            }
+            cut_somewhere
+        }
+        let mut texts: Vec<(String, String)> = crate::examples::list()
+            .into_iter()
+            .map(|(n, _)| (n.to_string(), crate::examples::get(n).unwrap().to_string()))
+            .collect();
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/counterexamples");
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            texts.push((
+                path.display().to_string(),
+                std::fs::read_to_string(&path).unwrap(),
+            ));
+        }
+        let mut cut = 0;
+        for (name, text) in &texts {
+            match parse(text, name, name) {
+                Ok(AnyInstance::Exact(i)) if i.threshold.is_some() => cut += compare(&i, name),
+                Ok(AnyInstance::Float(i)) if i.threshold.is_some() => cut += compare(&i, name),
+                _ => {}
+            }
+        }
+        assert!(cut > 100, "the limits cut only {cut} evidences");
     }
 }

@@ -23,15 +23,52 @@ pub struct EmpiricalModel<S> {
     first_seen: Vec<Vec<u32>>,
 }
 
+/// The support of `P̂`: the distinct logged triples `(s, a, s')` of a dataset, sorted. What the
+/// empirical reading of Def. 3 (2) walks, in time and memory of the dataset's size whatever the
+/// model's (an [`EmpiricalModel`] has a row for every pair).
+#[derive(Clone, Debug)]
+pub struct LoggedSupport {
+    triples: Vec<(usize, usize, usize)>,
+}
+
+impl LoggedSupport {
+    pub fn new<S: Scalar>(data: &[Sample<S>]) -> LoggedSupport {
+        let mut triples: Vec<_> = data.iter().map(|x| (x.s, x.a, x.next)).collect();
+        triples.sort_unstable();
+        triples.dedup();
+        LoggedSupport { triples }
+    }
+
+    /// The successors logged from `(s, a)`, increasing; none when `N(s,a) = 0`.
+    pub fn successors(&self, s: usize, a: usize) -> impl Iterator<Item = usize> + '_ {
+        let lo = self.triples.partition_point(|&(x, y, _)| (x, y) < (s, a));
+        let hi = self.triples.partition_point(|&(x, y, _)| (x, y) <= (s, a));
+        self.triples[lo..hi].iter().map(|&(_, _, t)| t)
+    }
+
+    /// `N(s,a) > 0`.
+    pub fn logged(&self, s: usize, a: usize) -> bool {
+        self.successors(s, a).next().is_some()
+    }
+}
+
 impl<S: Scalar> EmpiricalModel<S> {
+    /// `N(s,a)` alone, pair-major, without the rest of the model.
+    pub fn counts(n_states: usize, n_actions: usize, data: &[Sample<S>]) -> Vec<u64> {
+        let mut count = vec![0u64; n_states * n_actions];
+        for x in data {
+            count[x.s * n_actions + x.a] += 1;
+        }
+        count
+    }
+
     pub fn new(n_states: usize, n_actions: usize, data: &[Sample<S>]) -> Self {
         let (n, m) = (n_states, n_actions);
-        let mut count = vec![0u64; n * m];
+        let count = Self::counts(n, m, data);
         let mut rsum = vec![S::zero(); n * m];
         let mut next: Vec<Vec<(usize, u64)>> = vec![Vec::new(); n * m];
         for x in data {
             let k = x.s * m + x.a;
-            count[k] += 1;
             rsum[k] += &x.r;
             match next[k].iter_mut().find(|e| e.0 == x.next) {
                 Some(e) => e.1 += 1,

@@ -7,7 +7,7 @@
 pub mod empirical;
 pub mod linear;
 
-pub use empirical::EmpiricalModel;
+pub use empirical::{EmpiricalModel, LoggedSupport};
 
 use crate::num::Scalar;
 use serde::Serialize;

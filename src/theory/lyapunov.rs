@@ -6,7 +6,7 @@
 //! `s' ∈ supp P(·|s,â)` (the support reading, recorded in the verdict). [`check_cond2_empirical`]
 //! reads (2) under the empirical model `P̂` of D instead (App. C.1).
 
-use crate::mdp::{EmpiricalModel, Policy, Sample, TabularMdp};
+use crate::mdp::{LoggedSupport, Policy, Sample, TabularMdp};
 use crate::num::{Scalar, Tri};
 use serde::Serialize;
 
@@ -176,23 +176,20 @@ pub struct Def3EmpiricalVerdict<S: Scalar> {
 /// `unlogged_support_pairs` (never silently). With data drawn from `P`,
 /// `supp P̂(·|s,â) ⊆ supp P(·|s,â)`, so this reading is never stricter than the true one.
 pub fn check_cond2_empirical<S: Scalar>(
-    n_states: usize,
     policy: &Policy<S>,
     zeta_pi: &[S],
     dataset: &[Sample<S>],
     d_states: &[usize],
     tol: f64,
 ) -> Def3EmpiricalVerdict<S> {
-    let m = policy.n_actions;
-    let model = EmpiricalModel::new(n_states, m, dataset);
+    let logged_support = LoggedSupport::new(dataset);
     let mut cond2 = Tri::True;
     let mut violations = Vec::new();
     let mut logged = 0;
     let mut unlogged = Vec::new();
     for &s in d_states {
         for a in policy.support(s) {
-            let k = s * m + a;
-            if model.count[k] == 0 {
+            if !logged_support.logged(s, a) {
                 unlogged.push(UnloggedSupportPair {
                     state: s,
                     action: a,
@@ -200,7 +197,7 @@ pub fn check_cond2_empirical<S: Scalar>(
                 continue;
             }
             logged += 1;
-            for &(t, _) in &model.next[k] {
+            for t in logged_support.successors(s, a) {
                 cond2 = cond2.and(decrease(zeta_pi, s, a, t, tol, &mut violations));
             }
         }

@@ -306,7 +306,7 @@ fn coverage<S: Scalar>(
         ));
         return cov;
     };
-    let counts = EmpiricalModel::new(n, m, data).count;
+    let counts = EmpiricalModel::counts(n, m, data);
     let mut c_star: Option<S> = None;
     for s in 0..n {
         let mut best = q[s * m].clone();
