@@ -1434,4 +1434,30 @@ fn json_evidence_is_bounded_by_default_and_full_on_request() {
         assert_eq!(claim["status"], v["claims"][id]["status"], "{id}");
     }
     assert_eq!(f["summary"], v["summary"]);
+
+    // --timings: the phase table on standard error, the same certificate on standard output.
+    let timed = luc(&["check", p, "--format", "json", "--timings"]);
+    expect_code(&timed, 1, "timings");
+    assert_eq!(json_of(&timed), v);
+    let table = String::from_utf8_lossy(&timed.stderr);
+    for phase in [
+        "| read |",
+        "| parse |",
+        "| build |",
+        "| def2.reliable |",
+        "| evidence |",
+    ] {
+        assert!(table.contains(phase), "{phase} missing:\n{table}");
+    }
+    for part in [
+        "def3.exists",
+        "prop1.existence",
+        "lemma2.identity",
+        "prop3.bound",
+    ] {
+        assert!(
+            table.contains(&format!("| ↳ {part} (concurrent) |")),
+            "{part} missing:\n{table}"
+        );
+    }
 }
