@@ -1435,6 +1435,23 @@ fn json_evidence_is_bounded_by_default_and_full_on_request() {
     }
     assert_eq!(f["summary"], v["summary"]);
 
+    // Streamed to a file: the same certificate as on standard output.
+    let out = dir.path().join("full.json");
+    let to_file = luc(&[
+        "check",
+        p,
+        "--format",
+        "json",
+        "--evidence",
+        "full",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    expect_code(&to_file, 1, "full to a file");
+    let written: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(written, f);
+
     // --timings: the phase table on standard error, the same certificate on standard output.
     let timed = luc(&["check", p, "--format", "json", "--timings"]);
     expect_code(&timed, 1, "timings");

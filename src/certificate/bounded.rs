@@ -10,36 +10,88 @@ use serde::Serialize;
 use serde::ser;
 use serde_json::{Error, Map, Value, json};
 use std::cell::RefCell;
+use std::io::{self, Write};
 
-/// The cuts made in one claim's evidence, by path (`reachable`, `blocking[0].reasons`), each as
-/// `{"shown": k, "total": n}`.
-pub(super) struct Cuts {
-    /// Items kept per list; `None` keeps every list whole.
-    limit: Option<usize>,
-    cut: RefCell<Map<String, Value>>,
+/// A field of a claim's evidence kept back to be written straight to the output
+/// ([`Cuts::deferring`]): its top-level key (`""` for the whole evidence) and its writer.
+pub(super) type Deferred<'a> = (String, Box<dyn Fn(&mut dyn Write) -> io::Result<()> + 'a>);
+
+/// How a claim's evidence is built: its lists cut to `k` items, whole, or deferred.
+enum Mode {
+    Cut(usize),
+    Whole,
+    Defer,
 }
 
-impl Cuts {
-    pub fn new(limit: Option<usize>) -> Cuts {
+/// The cuts made in one claim's evidence, by path (`reachable`, `blocking[0].reasons`), each as
+/// `{"shown": k, "total": n}`; or, when deferring, the fields left to be written in full.
+pub(super) struct Cuts<'a> {
+    mode: Mode,
+    cut: RefCell<Map<String, Value>>,
+    deferred: RefCell<Vec<Deferred<'a>>>,
+}
+
+impl<'a> Cuts<'a> {
+    /// Every list cut to its first `limit` items; `None` keeps every list whole.
+    pub fn new(limit: Option<usize>) -> Cuts<'a> {
+        Cuts::with(match limit {
+            Some(k) => Mode::Cut(k),
+            None => Mode::Whole,
+        })
+    }
+
+    /// Nothing built: every field is kept back (as `null` in the evidence) with a writer that
+    /// serialises it in full, for a certificate written as it is serialised.
+    pub fn deferring() -> Cuts<'a> {
+        Cuts::with(Mode::Defer)
+    }
+
+    fn with(mode: Mode) -> Cuts<'a> {
         Cuts {
-            limit,
+            mode,
             cut: RefCell::new(Map::new()),
+            deferred: RefCell::new(Vec::new()),
         }
     }
 
-    /// `v` as JSON, to be placed at `path` of the evidence (`""` for the evidence itself), with
-    /// its lists cut; the cuts are recorded under their full paths.
-    pub fn at<T: Serialize + ?Sized>(&self, path: &str, v: &T) -> Value {
-        let Some(k) = self.limit else {
-            return serde_json::to_value(v).unwrap_or(Value::Null);
-        };
-        v.serialize(Ser {
-            cuts: self,
-            k,
-            path: path.to_string(),
-            whole: false,
-        })
-        .unwrap_or(Value::Null)
+    /// `v` as JSON, to be placed at the top-level key `path` of the evidence (`""` for the
+    /// evidence itself), with its lists cut; the cuts are recorded under their full paths.
+    pub fn at<T: Serialize + ?Sized>(&self, path: &str, v: &'a T) -> Value {
+        if let Mode::Defer = self.mode {
+            self.defer(path, move |w| serde_json::to_writer_pretty(w, v));
+            return Value::Null;
+        }
+        self.value(path, v)
+    }
+
+    /// [`Cuts::at`] for a value the claim computed itself.
+    pub fn own<T: Serialize + 'a>(&self, path: &str, v: T) -> Value {
+        if let Mode::Defer = self.mode {
+            self.defer(path, move |w| serde_json::to_writer_pretty(w, &v));
+            return Value::Null;
+        }
+        self.value(path, &v)
+    }
+
+    fn defer(&self, path: &str, write: impl Fn(&mut dyn Write) -> serde_json::Result<()> + 'a) {
+        self.deferred.borrow_mut().push((
+            path.to_string(),
+            Box::new(move |w| write(w).map_err(io::Error::other)),
+        ));
+    }
+
+    fn value<T: Serialize + ?Sized>(&self, path: &str, v: &T) -> Value {
+        match self.mode {
+            Mode::Cut(k) => v
+                .serialize(Ser {
+                    cut: &self.cut,
+                    k,
+                    path: path.to_string(),
+                    whole: false,
+                })
+                .unwrap_or(Value::Null),
+            _ => serde_json::to_value(v).unwrap_or(Value::Null),
+        }
     }
 
     /// Records the cuts under the evidence's `truncated` key, when there are any.
@@ -50,6 +102,11 @@ impl Cuts {
         {
             map.insert("truncated".into(), Value::Object(cut));
         }
+    }
+
+    /// The fields kept back by a deferring build.
+    pub fn into_deferred(self) -> Vec<Deferred<'a>> {
+        self.deferred.into_inner()
     }
 }
 
@@ -73,7 +130,7 @@ fn key_string<T: Serialize + ?Sized>(key: &T) -> Result<String, Error> {
 
 /// The serialiser of one value at `path`; `whole` inside a trajectory.
 struct Ser<'a> {
-    cuts: &'a Cuts,
+    cut: &'a RefCell<Map<String, Value>>,
     k: usize,
     path: String,
     whole: bool,
@@ -82,7 +139,7 @@ struct Ser<'a> {
 impl<'a> Ser<'a> {
     fn child(&self, path: String, whole: bool) -> Ser<'a> {
         Ser {
-            cuts: self.cuts,
+            cut: self.cut,
             k: self.k,
             path,
             whole: self.whole || whole,
@@ -244,7 +301,7 @@ impl Seq<'_> {
     }
     fn done(self) -> Value {
         if !self.ser.whole && self.total > self.ser.k {
-            self.ser.cuts.cut.borrow_mut().insert(
+            self.ser.cut.borrow_mut().insert(
                 self.ser.path,
                 json!({ "shown": self.ser.k, "total": self.total }),
             );

@@ -45,7 +45,7 @@ impl<'a> OverD<'a> {
 
 /// `def1.region`: Def. 1 (Eq. 2), the reliable region `G_f(π) = { s : ζ_f(s,π) ≤ c }`. A
 /// computation, so it holds unless some state is within the f64 tolerance of c.
-pub(super) fn claim_def1_region<S: Scalar>(g: &Region<S>, ev: &Cuts) -> Claim {
+pub(super) fn claim_def1_region<'a, S: Scalar>(g: &'a Region<S>, ev: &Cuts<'a>) -> Claim {
     Claim::new(
         "G_f(π) = { s : ζ_f(s,π) ≤ c }, ζ_f(s,π) = E_{a∼π(·|s)} ζ_f(s,a)",
         "Eq. 2",
@@ -59,17 +59,17 @@ pub(super) fn claim_def1_region<S: Scalar>(g: &Region<S>, ev: &Cuts) -> Claim {
             "inside": ev.at("inside", &g.inside),
             "outside": ev.at("outside", &g.outside),
             "undecided": ev.at("undecided", &g.undecided),
-            "zeta_pi": ev.at("zeta_pi", &Scalars(&g.zeta_pi)),
+            "zeta_pi": ev.own("zeta_pi", Scalars(&g.zeta_pi)),
         }),
     )
 }
 
 /// `def2.reliable`: Def. 2, π never leaves G from a start in `D ∩ G`, read over the supports of
 /// π and P. Vacuous when `D ∩ G = ∅`.
-pub(super) fn claim_def2_reliable<S: Scalar>(
-    def2: &Def2Verdict<S>,
+pub(super) fn claim_def2_reliable<'a, S: Scalar>(
+    def2: &'a Def2Verdict<S>,
     on: &OverD,
-    ev: &Cuts,
+    ev: &Cuts<'a>,
 ) -> Claim {
     let c = Claim::new(
         "∀ s ∈ D ∩ G_f(π), every s_t ∈ supp P(s_t | s₀ = s, π) lies in G_f(π)",
@@ -87,11 +87,11 @@ pub(super) fn claim_def2_reliable<S: Scalar>(
 
 /// `def2.strong`: a strengthening of Def. 2, `D ⊆ G` and every state reachable from D stays in
 /// G (Def. 2 starts only from `D ∩ G`). Vacuous when D = ∅.
-pub(super) fn claim_def2_strong<S: Scalar>(
-    inst: &Instance<S>,
-    g: &Region<S>,
+pub(super) fn claim_def2_strong<'a, S: Scalar>(
+    inst: &'a Instance<S>,
+    g: &'a Region<S>,
     on: &OverD,
-    ev: &Cuts,
+    ev: &Cuts<'a>,
 ) -> Claim {
     let (holds, exit) = strongly_reliable(inst, g, on.d);
     let outside: Vec<usize> =
@@ -107,8 +107,8 @@ pub(super) fn claim_def2_strong<S: Scalar>(
         ),
         holds,
         json!({
-            "outside_g_in_d": ev.at("outside_g_in_d", &outside),
-            "exit": ev.at("exit", &exit),
+            "outside_g_in_d": ev.own("outside_g_in_d", outside),
+            "exit": ev.own("exit", exit),
         }),
     ))
 }
@@ -140,7 +140,11 @@ fn strongly_reliable<S: Scalar>(
 }
 
 /// `def3.cond1`: Def. 3 (1), `ζ_f(s,π) ≤ c` on D. Vacuous when D = ∅.
-pub(super) fn claim_def3_cond1<S: Scalar>(def3: &Def3Verdict<S>, on: &OverD, ev: &Cuts) -> Claim {
+pub(super) fn claim_def3_cond1<'a, S: Scalar>(
+    def3: &'a Def3Verdict<S>,
+    on: &OverD,
+    ev: &Cuts<'a>,
+) -> Claim {
     on.quantified(Claim::new(
         "∀ s ∈ D: ζ_f(s,π) ≤ c",
         on.reading.clone(),
@@ -151,7 +155,11 @@ pub(super) fn claim_def3_cond1<S: Scalar>(def3: &Def3Verdict<S>, on: &OverD, ev:
 
 /// `def3.cond2`: Def. 3 (2), Eq. 3, the one-step Lyapunov decrease on D; M is the deterministic
 /// transition or, in a stochastic MDP, every successor in the support. Vacuous when D = ∅.
-pub(super) fn claim_def3_cond2<S: Scalar>(def3: &Def3Verdict<S>, on: &OverD, ev: &Cuts) -> Claim {
+pub(super) fn claim_def3_cond2<'a, S: Scalar>(
+    def3: &'a Def3Verdict<S>,
+    on: &OverD,
+    ev: &Cuts<'a>,
+) -> Claim {
     on.quantified(Claim::new(
         "∀ s ∈ D: max_{â ∈ supp π(·|s)} ζ_f(M(s,â),π) ≤ ζ_f(s,π)",
         format!(
@@ -180,11 +188,11 @@ pub(super) fn claim_def3_lyapunov<S: Scalar>(def3: &Def3Verdict<S>, on: &OverD) 
 
 /// `def3.exists`: some stationary policy satisfies Def. 3 on this MDP, ζ and c (ζ held at the
 /// fixture's table). Vacuous when D = ∅.
-pub(super) fn claim_def3_exists<S: Scalar>(
-    inst: &Instance<S>,
-    exists: &ExistsVerdict<S>,
+pub(super) fn claim_def3_exists<'a, S: Scalar>(
+    inst: &'a Instance<S>,
+    exists: &'a ExistsVerdict<S>,
     on: &OverD,
-    ev: &Cuts,
+    ev: &Cuts<'a>,
 ) -> Claim {
     on.quantified(Claim::new(
         "∃ π: π is a Lyapunov policy (Def. 3 (1) ∧ (2)) for this f, D and c",
@@ -206,12 +214,12 @@ pub(super) fn claim_def3_exists<S: Scalar>(
 /// `def3.empirical`: Def. 3 (2) as the offline agent can check it (App. C.1), with M(s,â) read
 /// as the successors D logged from (s,â) rather than the support of P. Vacuous when D = ∅ or no
 /// support pair of π on D was logged.
-pub(super) fn claim_def3_empirical<S: Scalar>(
-    inst: &Instance<S>,
-    def3: &Def3Verdict<S>,
-    emp: &Def3EmpiricalVerdict<S>,
+pub(super) fn claim_def3_empirical<'a, S: Scalar>(
+    inst: &'a Instance<S>,
+    def3: &'a Def3Verdict<S>,
+    emp: &'a Def3EmpiricalVerdict<S>,
     on: &OverD,
-    ev: &Cuts,
+    ev: &Cuts<'a>,
 ) -> Claim {
     let c = Claim::new(
         "∀ s ∈ D, â ∈ supp π(·|s), s' with N(s,â,s') > 0: ζ_f(s',π) ≤ ζ_f(s,π)",
@@ -228,7 +236,7 @@ pub(super) fn claim_def3_empirical<S: Scalar>(
             "violations": ev.at("violations", &emp.violations),
             "logged_support_pairs": emp.logged_support_pairs,
             "unlogged_support_pairs": ev.at("unlogged_support_pairs", &emp.unlogged_support_pairs),
-            "unseen_successors": ev.at("unseen_successors", &unseen_successors(inst, on.d)),
+            "unseen_successors": ev.own("unseen_successors", unseen_successors(inst, on.d)),
             "lyapunov": def3.cond1.and(emp.cond2),
         }),
     );
@@ -263,7 +271,7 @@ fn unseen_successors<S: Scalar>(inst: &Instance<S>, d: &[usize]) -> Vec<Value> {
 /// `thm1.literal`: Thm. 1 as printed (proof in App. A.1, Eq. 13), a Lyapunov policy of a
 /// deterministic MDP is reliable. Vacuous when π is not Lyapunov, not applicable to a stochastic
 /// MDP; `holds: false` exactly on a counterexample.
-pub(super) fn claim_thm1_literal(thm1: &LiteralVerdict, ev: &Cuts) -> Claim {
+pub(super) fn claim_thm1_literal<'a>(thm1: &'a LiteralVerdict, ev: &Cuts<'a>) -> Claim {
     let mut c = Claim::new(
         "In a deterministic MDP, a Lyapunov policy (Def. 3) is reliable (Def. 2)",
         "as printed; not applicable to stochastic MDPs",
@@ -281,10 +289,10 @@ pub(super) fn claim_thm1_literal(thm1: &LiteralVerdict, ev: &Cuts) -> Claim {
 /// `thm1.reachable`: the variant of Thm. 1 that its proof (App. A.1, Eq. 13) does establish, the
 /// Lyapunov decrease on every state reachable from `D ∩ G` (theory/thm1.md). Vacuous when
 /// `D ∩ G = ∅`.
-pub(super) fn claim_thm1_reachable<S: Scalar>(
-    thm1_r: &ReachableVerdict<S>,
-    def2: &Def2Verdict<S>,
-    ev: &Cuts,
+pub(super) fn claim_thm1_reachable<'a, S: Scalar>(
+    thm1_r: &'a ReachableVerdict<S>,
+    def2: &'a Def2Verdict<S>,
+    ev: &Cuts<'a>,
 ) -> Claim {
     let mut c = Claim::new(
         "If ζ(s',π) ≤ ζ(s,π) for every s reachable from D ∩ G under π, â ∈ supp π(·|s), s' ∈ supp P(·|s,â), then π is reliable",
@@ -303,7 +311,10 @@ pub(super) fn claim_thm1_reachable<S: Scalar>(
 /// `lemma2.identity`: Lemma 2 (Eq. 29–32), the telescoping identity of the risk, for every T by
 /// induction and cross-checked on every prefix up to the horizon. Not applicable when every term
 /// divides by `ζ₀γ^T = 0`.
-pub(super) fn claim_lemma2_identity<S: Scalar>(lemma2: &Lemma2Verdict<S>, ev: &Cuts) -> Claim {
+pub(super) fn claim_lemma2_identity<'a, S: Scalar>(
+    lemma2: &'a Lemma2Verdict<S>,
+    ev: &Cuts<'a>,
+) -> Claim {
     let mut c = Claim::new(
         "Risk(π)|_{s₀,a₀} = sup_T E[ζ_T/ζ₀] = sup_T E[(Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] + ζ₀)/(ζ₀γ^T)]",
         format!(
@@ -335,10 +346,10 @@ pub(super) fn claim_lemma2_identity<S: Scalar>(lemma2: &Lemma2Verdict<S>, ev: &C
 /// `prop3.bound`: Prop. 3 (Eq. 72–81), its bound (Eq. 78–81) for every T under the paper's
 /// hypothesis, for the given π. Vacuous when D = ∅ or the hypothesis fails; `bounded` when only
 /// the step cap left it undecided.
-pub(super) fn claim_prop3_bound<S: Scalar>(
-    prop3: &Prop3Verdict<S>,
+pub(super) fn claim_prop3_bound<'a, S: Scalar>(
+    prop3: &'a Prop3Verdict<S>,
     on: &OverD,
-    ev: &Cuts,
+    ev: &Cuts<'a>,
 ) -> Claim {
     let mut c = Claim::new(
         "If E_{d(s₀)} ζ(s₀,π) ≤ c then ∀ s ∈ D, T ≥ 1: E Σ_{t<T}[γ^{t+1}ζ_{t+1} − γ^tζ_t] ≤ (1−γ^T)/(1−γ)·max_{s∈D}(γ E ζ(s',π) − ζ(s,π))",
@@ -397,7 +408,10 @@ fn prop3_coverage<S: Scalar>(prop3: &Prop3Verdict<S>) -> String {
 /// `prop1.existence`: Prop. 1, coverage of the optimal policy implies that a reliable policy
 /// exists (existence decided via the greatest invariant set W). Not applicable when π* is unknown
 /// and no reliable policy was found.
-pub(super) fn claim_prop1_existence<S: Scalar>(prop1: &Prop1Verdict<S>, ev: &Cuts) -> Claim {
+pub(super) fn claim_prop1_existence<'a, S: Scalar>(
+    prop1: &'a Prop1Verdict<S>,
+    ev: &Cuts<'a>,
+) -> Claim {
     let mut c = Claim::new(
         "If sup π*(a|s)/π_β(a|s) ≤ C* (coverage of the optimal policy) then a reliable policy exists",
         "coverage read on the dataset states; existence decided via the greatest invariant set W",

@@ -21,6 +21,7 @@ mod bounded;
 pub mod claims;
 mod evidence;
 pub mod markdown;
+mod stream;
 
 pub use claims::ClaimId;
 
@@ -123,7 +124,7 @@ pub struct ModelInfo {
     pub truncated: Option<Value>,
 }
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Default, Serialize)]
 pub struct Summary {
     /// Def. 2 as decided (`null` when undecided or vacuous).
     pub reliable: Option<bool>,
@@ -298,69 +299,6 @@ pub fn certify_with<S: Scalar>(
         vec![t_exists, t_prop1, t_lemma2, t_prop3, t_emp],
     );
 
-    let on = OverD::new(&d, inst.dataset_states);
-    let limit = match evidence {
-        Evidence::Bounded(k) => Some(k),
-        Evidence::Full => None,
-    };
-    // Each claim's evidence is written with its lists cut as they are serialised.
-    let claim = |build: &dyn Fn(&bounded::Cuts) -> Claim| {
-        let cuts = bounded::Cuts::new(limit);
-        let mut c = build(&cuts);
-        cuts.finish(&mut c.evidence);
-        c
-    };
-    let claims = IndexMap::from([
-        (ClaimId::Def1Region, claim(&|ev| claim_def1_region(&g, ev))),
-        (
-            ClaimId::Def2Reliable,
-            claim(&|ev| claim_def2_reliable(&def2, &on, ev)),
-        ),
-        (
-            ClaimId::Def2Strong,
-            claim(&|ev| claim_def2_strong(inst, &g, &on, ev)),
-        ),
-        (
-            ClaimId::Def3Cond1,
-            claim(&|ev| claim_def3_cond1(&def3, &on, ev)),
-        ),
-        (
-            ClaimId::Def3Cond2,
-            claim(&|ev| claim_def3_cond2(&def3, &on, ev)),
-        ),
-        (
-            ClaimId::Def3Lyapunov,
-            claim(&|_| claim_def3_lyapunov(&def3, &on)),
-        ),
-        (
-            ClaimId::Def3Exists,
-            claim(&|ev| claim_def3_exists(inst, &def3_exists, &on, ev)),
-        ),
-        (
-            ClaimId::Def3Empirical,
-            claim(&|ev| claim_def3_empirical(inst, &def3, &def3_emp, &on, ev)),
-        ),
-        (
-            ClaimId::Thm1Literal,
-            claim(&|ev| claim_thm1_literal(&thm1, ev)),
-        ),
-        (
-            ClaimId::Thm1Reachable,
-            claim(&|ev| claim_thm1_reachable(&thm1_r, &def2, ev)),
-        ),
-        (
-            ClaimId::Lemma2Identity,
-            claim(&|ev| claim_lemma2_identity(&lemma2, ev)),
-        ),
-        (
-            ClaimId::Prop3Bound,
-            claim(&|ev| claim_prop3_bound(&prop3, &on, ev)),
-        ),
-        (
-            ClaimId::Prop1Existence,
-            claim(&|ev| claim_prop1_existence(&prop1, ev)),
-        ),
-    ]);
     let certificate = Certificate {
         format: FORMAT,
         fixture: inst.name.clone(),
@@ -372,11 +310,10 @@ pub fn certify_with<S: Scalar>(
             ..settings.clone()
         },
         model: model_info(inst, &c, &d, evidence),
-        summary: summary(&claims, &def2, &def3),
-        claims,
+        summary: Summary::default(),
+        claims: IndexMap::new(),
     };
-    phases.mark("evidence");
-    Ok(Report {
+    let mut report = Report {
         region: g,
         def2,
         def3,
@@ -388,7 +325,130 @@ pub fn certify_with<S: Scalar>(
         prop3,
         prop1,
         certificate,
+    };
+    let on = OverD::new(&d, inst.dataset_states);
+    let limit = match evidence {
+        Evidence::Bounded(k) => Some(k),
+        Evidence::Full => None,
+    };
+    let claims: IndexMap<ClaimId, Claim> = {
+        let v = Verdicts::of(inst, &on, &report);
+        EXACT_CLAIMS
+            .into_iter()
+            .filter_map(|id| {
+                // Each claim's evidence is written with its lists cut as they are serialised.
+                let cuts = bounded::Cuts::new(limit);
+                let mut claim = build_claim(id, &v, &cuts)?;
+                cuts.finish(&mut claim.evidence);
+                Some((id, claim))
+            })
+            .collect()
+    };
+    report.certificate.summary = summary(&claims, &report.def2, &report.def3);
+    report.certificate.claims = claims;
+    phases.mark("evidence");
+    Ok(report)
+}
+
+/// The claims of the exact certificate, in its order.
+const EXACT_CLAIMS: [ClaimId; 13] = [
+    ClaimId::Def1Region,
+    ClaimId::Def2Reliable,
+    ClaimId::Def2Strong,
+    ClaimId::Def3Cond1,
+    ClaimId::Def3Cond2,
+    ClaimId::Def3Lyapunov,
+    ClaimId::Def3Exists,
+    ClaimId::Def3Empirical,
+    ClaimId::Thm1Literal,
+    ClaimId::Thm1Reachable,
+    ClaimId::Lemma2Identity,
+    ClaimId::Prop3Bound,
+    ClaimId::Prop1Existence,
+];
+
+/// The verdicts of a report, with the instance and D, as the claim builders read them.
+struct Verdicts<'a, S: Scalar> {
+    inst: &'a Instance<S>,
+    on: &'a OverD<'a>,
+    r: &'a Report<S>,
+}
+
+impl<'a, S: Scalar> Verdicts<'a, S> {
+    fn of(inst: &'a Instance<S>, on: &'a OverD<'a>, r: &'a Report<S>) -> Self {
+        Verdicts { inst, on, r }
+    }
+}
+
+/// The entry of claim `id` (`None` for the ids only the statistical certificate reports), its
+/// evidence built through `ev`.
+fn build_claim<'a, S: Scalar>(
+    id: ClaimId,
+    v: &Verdicts<'a, S>,
+    ev: &bounded::Cuts<'a>,
+) -> Option<Claim> {
+    let (inst, on, r) = (v.inst, v.on, v.r);
+    Some(match id {
+        ClaimId::Def1Region => claim_def1_region(&r.region, ev),
+        ClaimId::Def2Reliable => claim_def2_reliable(&r.def2, on, ev),
+        ClaimId::Def2Strong => claim_def2_strong(inst, &r.region, on, ev),
+        ClaimId::Def3Cond1 => claim_def3_cond1(&r.def3, on, ev),
+        ClaimId::Def3Cond2 => claim_def3_cond2(&r.def3, on, ev),
+        ClaimId::Def3Lyapunov => claim_def3_lyapunov(&r.def3, on),
+        ClaimId::Def3Exists => claim_def3_exists(inst, &r.def3_exists, on, ev),
+        ClaimId::Def3Empirical => claim_def3_empirical(inst, &r.def3, &r.def3_empirical, on, ev),
+        ClaimId::Thm1Literal => claim_thm1_literal(&r.thm1, ev),
+        ClaimId::Thm1Reachable => claim_thm1_reachable(&r.thm1_reachable, &r.def2, ev),
+        ClaimId::Lemma2Identity => claim_lemma2_identity(&r.lemma2, ev),
+        ClaimId::Prop3Bound => claim_prop3_bound(&r.prop3, on, ev),
+        ClaimId::Prop1Existence => claim_prop1_existence(&r.prop1, ev),
+        ClaimId::Def2Perturbed | ClaimId::Def2Recovery => return None,
     })
+}
+
+/// Writes the JSON certificate of `report` with every list in full: the same JSON value as
+/// [`render`] gives for [`Evidence::Full`], pretty-printed likewise with a final newline, but
+/// each claim's evidence serialised straight into `w`, so that no list is built in memory
+/// (whatever evidence `report` was certified with). A verdict's keys come in the order of its
+/// fields rather than sorted.
+pub fn write_json_full<S: Scalar>(
+    inst: &Instance<S>,
+    report: &Report<S>,
+    w: &mut dyn std::io::Write,
+) -> std::io::Result<()> {
+    use stream::{Entry, write_object};
+    let cert = &report.certificate;
+    let d = dataset_states(inst.mdp.n_states, &inst.dataset, inst.dataset_states);
+    let c = inst.threshold.clone().unwrap_or_else(S::zero);
+    let model = model_info(inst, &c, &d, Evidence::Full);
+    let on = OverD::new(&d, inst.dataset_states);
+    let v = Verdicts::of(inst, &on, report);
+    let v = &v;
+    let claims = |w: &mut dyn std::io::Write, depth: usize| {
+        let entries = EXACT_CLAIMS.into_iter().map(|id| {
+            Entry::with(id.as_str(), move |w: &mut dyn std::io::Write, depth| {
+                let ev = bounded::Cuts::deferring();
+                let claim = build_claim(id, v, &ev).ok_or_else(|| {
+                    std::io::Error::other(format!("{id}: not a claim of the exact certificate"))
+                })?;
+                stream::write_claim(w, depth, &claim, ev.into_deferred())
+            })
+        });
+        write_object(w, depth, entries)
+    };
+    let head = [
+        Entry::value("format", &cert.format),
+        Entry::value("fixture", &cert.fixture),
+        Entry::value("description", &cert.description),
+        Entry::value("mode", &cert.mode),
+        Entry::value("tolerance", &cert.tolerance),
+        Entry::value("settings", &cert.settings),
+        Entry::value("model", &model),
+        Entry::value("summary", &cert.summary),
+        Entry::with("claims", claims),
+    ];
+    write_object(w, 0, head.into_iter())?;
+    w.write_all(b"\n")
 }
 
 /// How many tuples of the dataset start at each state, by state: Prop. 3's start distribution
@@ -497,13 +557,17 @@ pub fn certify_any(
 
 #[cfg(test)]
 mod tests {
-    use super::{Evidence, Instance, Phases, Settings, bounded, certify_with};
+    use super::{
+        Evidence, Instance, OutputFormat, Phases, Settings, bounded, certify_with, render,
+        write_json_full,
+    };
     use crate::fixture::{AnyInstance, parse};
     use crate::num::Scalar;
 
     /// Every claim's bounded evidence, cut as it is written, is the full evidence with every list
-    /// cut afterwards: for every built-in example and counterexample fixture, and limits small
-    /// enough to cut their lists.
+    /// cut afterwards; the full certificate streamed from any report is the in-memory one, as a
+    /// JSON value: for every built-in example and counterexample fixture, and limits small enough
+    /// to cut their lists.
     #[test]
     fn bounded_evidence_is_the_full_evidence_cut() {
         fn compare<S: Scalar>(inst: &Instance<S>, name: &str) -> usize {
@@ -520,6 +584,15 @@ mod tests {
                     assert_eq!(got, &reference, "{name}: {id}, k = {k}");
                     cut_somewhere += got.get("truncated").is_some() as usize;
                 }
+                // Streamed from a bounded report, the full certificate is the same JSON.
+                let mut streamed = Vec::new();
+                write_json_full(inst, &b, &mut streamed).unwrap();
+                let text = String::from_utf8(streamed).unwrap();
+                assert!(text.ends_with("}\n"), "{name}");
+                let streamed: serde_json::Value = serde_json::from_str(&text).unwrap();
+                let whole: serde_json::Value =
+                    serde_json::from_str(&render(inst, &full, OutputFormat::Json)).unwrap();
+                assert_eq!(streamed, whole, "{name}: the streamed certificate, k = {k}");
             }
             cut_somewhere
         }

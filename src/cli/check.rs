@@ -1,15 +1,16 @@
 //! `luc check`: the exact certificate of a fixture (Definitions 1–3, Theorem 1, Lemma 2,
 //! Propositions 1 and 3).
 
-use super::{Format, Outcome, Reading, exit, load, write_atomic};
-use luc::certificate::{Evidence, OutputFormat, Report, certify_with, render};
+use super::{Format, Outcome, Reading, exit, load};
+use luc::certificate::{Evidence, OutputFormat, Report, certify_with, render, write_json_full};
 use luc::export::drn::{self, TablePaths};
 use luc::fixture::{self as fixture, AnyInstance, parse_cli_threshold};
+use luc::hash::Fnv1a;
 use luc::mdp::Instance;
 use luc::num::Scalar;
 use luc::theory::Settings;
 use luc::timing::Phases;
-use std::io::Write;
+use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
 
 /// Check Definitions 1–3, Theorem 1, Lemma 2, Propositions 1 and 3 on a fixture and print the
@@ -57,7 +58,7 @@ pub struct Args {
     output: Option<PathBuf>,
     /// How much evidence the JSON certificate carries: `bounded` (counts for every set, the
     /// first --evidence-limit items of each list, counterexample trajectories whole) or `full`
-    /// (every list).
+    /// (every list, written to the output as it is serialised rather than built in memory).
     #[arg(long, value_enum, default_value = "bounded")]
     evidence: EvidenceArg,
     /// Items per list in bounded evidence.
@@ -170,47 +171,98 @@ fn check<S: Scalar>(mut inst: Instance<S>, a: &Args, mut phases: Phases) -> Outc
         tolerance: a.tolerance,
         ..Settings::default()
     };
-    let evidence = match (a.evidence, a.evidence_limit) {
-        (EvidenceArg::Full, _) => Evidence::Full,
-        (EvidenceArg::Bounded, k) => Evidence::Bounded(k),
+    // `--evidence full` in JSON is streamed from the verdicts, which the in-memory certificate
+    // (read only for its summary then) does not need to repeat.
+    let json = matches!(a.format, Format::Json);
+    let evidence = match a.evidence {
+        EvidenceArg::Full => Evidence::Bounded(0),
+        EvidenceArg::Bounded => Evidence::Bounded(a.evidence_limit),
     };
+    let stream = json && matches!(a.evidence, EvidenceArg::Full);
     let report: Report<S> = certify_with(&inst, &settings, evidence, &mut phases)?;
-    let text = render(
-        &inst,
-        &report,
-        match a.format {
-            Format::Json => OutputFormat::Json,
-            Format::Md => OutputFormat::Markdown,
-        },
-    );
-    phases.mark("render");
+    let write = |w: &mut dyn Write| -> std::io::Result<()> {
+        if stream {
+            write_json_full(&inst, &report, w)
+        } else {
+            let format = if json {
+                OutputFormat::Json
+            } else {
+                OutputFormat::Markdown
+            };
+            w.write_all(render(&inst, &report, format).as_bytes())
+        }
+    };
     match &a.output {
         Some(p) => {
-            write_atomic(p, text.as_bytes())?;
+            let mut hash = Fnv1a::new();
+            luc::io::write_atomic_with(p, |w| write(&mut Hashing { w, hash: &mut hash }))?;
+            phases.mark("render + write");
             // Re-check what landed on disk: the same bytes, and (for JSON) a certificate again.
-            let back = std::fs::read(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
-            if back != text.as_bytes() {
-                anyhow::bail!(
-                    "{}: the written certificate does not read back identically",
-                    p.display()
-                );
-            }
-            if matches!(a.format, Format::Json) {
-                let v: serde_json::Value = serde_json::from_slice(&back)?;
-                if v.get("format").and_then(|f| f.as_str()) != Some(luc::certificate::FORMAT) {
-                    anyhow::bail!("{}: the written file is not a certificate", p.display());
-                }
-            }
+            read_back(p, hash.value(), json)?;
+            phases.mark("read back");
         }
         None => {
-            let mut out = std::io::stdout().lock();
+            let mut out = std::io::BufWriter::new(std::io::stdout().lock());
             // A closed pipe (e.g. `| head`) is not an error of the check.
-            let _ = out.write_all(text.as_bytes());
+            let _ = write(&mut out).and_then(|()| out.flush());
+            phases.mark("render + write");
         }
     }
-    phases.mark("write");
     if a.timings {
         eprint!("{}", phases.markdown());
     }
     exit(report.certificate.summary.exit_code as u8)
+}
+
+/// A writer that hashes (FNV-1a) what it passes on, to compare a written file with its bytes.
+struct Hashing<'a> {
+    w: &'a mut dyn Write,
+    hash: &'a mut Fnv1a,
+}
+
+impl Write for Hashing<'_> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.w.write(buf)?;
+        self.hash.bytes(buf[..n].iter().copied());
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.w.flush()
+    }
+}
+
+/// Reads a written certificate back in a stream: its bytes must hash as written and, for JSON,
+/// parse as a certificate.
+fn read_back(p: &Path, written: u64, json: bool) -> anyhow::Result<()> {
+    let err = |e: std::io::Error| anyhow::anyhow!("{}: {e}", p.display());
+    let mut hash = Fnv1a::new();
+    let mut f = std::io::BufReader::new(std::fs::File::open(p).map_err(err)?);
+    loop {
+        let buf = f.fill_buf().map_err(err)?;
+        if buf.is_empty() {
+            break;
+        }
+        hash.bytes(buf.iter().copied());
+        let n = buf.len();
+        f.consume(n);
+    }
+    if hash.value() != written {
+        anyhow::bail!(
+            "{}: the written certificate does not read back identically",
+            p.display()
+        );
+    }
+    if json {
+        #[derive(serde::Deserialize)]
+        struct Head {
+            format: String,
+        }
+        let file = std::fs::File::open(p).map_err(err)?;
+        let head: Head = serde_json::from_reader(std::io::BufReader::new(file))
+            .map_err(|e| anyhow::anyhow!("{}: the written file is not JSON: {e}", p.display()))?;
+        if head.format != luc::certificate::FORMAT {
+            anyhow::bail!("{}: the written file is not a certificate", p.display());
+        }
+    }
+    Ok(())
 }
