@@ -137,12 +137,12 @@ struct Ser<'a> {
 }
 
 impl<'a> Ser<'a> {
-    fn child(&self, path: String, whole: bool) -> Ser<'a> {
+    fn child(&self, path: String) -> Ser<'a> {
         Ser {
             cut: self.cut,
             k: self.k,
             path,
-            whole: self.whole || whole,
+            whole: self.whole,
         }
     }
     fn seq(self) -> Seq<'a> {
@@ -240,7 +240,7 @@ impl<'a> ser::Serializer for Ser<'a> {
         variant: &'static str,
         v: &T,
     ) -> Result<Value, Error> {
-        let inner = v.serialize(self.child(field_path(&self.path, variant), false))?;
+        let inner = v.serialize(self.child(field_path(&self.path, variant)))?;
         Ok(json!({ variant: inner }))
     }
     fn serialize_seq(self, _: Option<usize>) -> Result<Seq<'a>, Error> {
@@ -259,7 +259,7 @@ impl<'a> ser::Serializer for Ser<'a> {
         variant: &'static str,
         _: usize,
     ) -> Result<Variant<Seq<'a>>, Error> {
-        let inner = self.child(field_path(&self.path, variant), false).seq();
+        let inner = self.child(field_path(&self.path, variant)).seq();
         Ok(Variant { variant, inner })
     }
     fn serialize_map(self, _: Option<usize>) -> Result<Obj<'a>, Error> {
@@ -276,9 +276,7 @@ impl<'a> ser::Serializer for Ser<'a> {
         variant: &'static str,
         _: usize,
     ) -> Result<Variant<Obj<'a>>, Error> {
-        let inner = self
-            .child(field_path(&self.path, variant), false)
-            .obj(false);
+        let inner = self.child(field_path(&self.path, variant)).obj(false);
         Ok(Variant { variant, inner })
     }
 }
@@ -294,7 +292,7 @@ impl Seq<'_> {
     fn push<T: Serialize + ?Sized>(&mut self, v: &T) -> Result<(), Error> {
         if self.ser.whole || self.total < self.ser.k {
             let path = format!("{}[{}]", self.ser.path, self.total);
-            self.items.push(v.serialize(self.ser.child(path, false))?);
+            self.items.push(v.serialize(self.ser.child(path))?);
         }
         self.total += 1;
         Ok(())
@@ -341,7 +339,7 @@ struct Obj<'a> {
 
 impl Obj<'_> {
     fn insert<T: Serialize + ?Sized>(&mut self, key: String, v: &T) -> Result<(), Error> {
-        let value = v.serialize(self.ser.child(field_path(&self.ser.path, &key), false))?;
+        let value = v.serialize(self.ser.child(field_path(&self.ser.path, &key)))?;
         self.map.insert(key, value);
         Ok(())
     }

@@ -255,10 +255,15 @@ fn unseen_successors<S: Scalar>(inst: &Instance<S>, d: &[usize]) -> Vec<Value> {
     let logged = LoggedSupport::new(&inst.dataset);
     d.iter()
         .flat_map(|&s| inst.policy.support(s).map(move |a| (s, a)))
-        .filter(|&(s, a)| logged.logged(s, a))
         .flat_map(|(s, a)| {
+            // Only logged pairs: an unlogged one has no successor to miss.
             let seen: Vec<usize> = logged.successors(s, a).collect();
-            mdp.support(s, a)
+            let support = if seen.is_empty() {
+                &[][..]
+            } else {
+                mdp.support(s, a)
+            };
+            support
                 .iter()
                 .map(|&t| t as usize)
                 .filter(|t| seen.binary_search(t).is_err())

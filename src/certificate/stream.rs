@@ -120,7 +120,7 @@ pub(super) fn write_claim(
                         None => Entry::value(key, value),
                     }
                 });
-                write_object(w, depth, entries.collect::<Vec<_>>().into_iter())
+                write_object(w, depth, entries)
             }
             other => pretty(w, depth, other),
         }

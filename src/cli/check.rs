@@ -10,7 +10,7 @@ use luc::mdp::Instance;
 use luc::num::Scalar;
 use luc::theory::Settings;
 use luc::timing::Phases;
-use std::io::{BufRead, Write};
+use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
 /// Check Definitions 1–3, Theorem 1, Lemma 2, Propositions 1 and 3 on a fixture and print the
@@ -195,7 +195,12 @@ fn check<S: Scalar>(mut inst: Instance<S>, a: &Args, mut phases: Phases) -> Outc
     match &a.output {
         Some(p) => {
             let mut hash = Fnv1a::new();
-            luc::io::write_atomic_with(p, |w| write(&mut Hashing { w, hash: &mut hash }))?;
+            luc::io::write_atomic_with(p, |w| {
+                write(&mut Hashing {
+                    inner: w,
+                    hash: &mut hash,
+                })
+            })?;
             phases.mark("render + write");
             // Re-check what landed on disk: the same bytes, and (for JSON) a certificate again.
             read_back(p, hash.value(), json)?;
@@ -214,55 +219,61 @@ fn check<S: Scalar>(mut inst: Instance<S>, a: &Args, mut phases: Phases) -> Outc
     exit(report.certificate.summary.exit_code as u8)
 }
 
-/// A writer that hashes (FNV-1a) what it passes on, to compare a written file with its bytes.
-struct Hashing<'a> {
-    w: &'a mut dyn Write,
+/// A writer or reader that hashes (FNV-1a) what passes through it, to compare a written file
+/// with the bytes written.
+struct Hashing<'a, T> {
+    inner: T,
     hash: &'a mut Fnv1a,
 }
 
-impl Write for Hashing<'_> {
+impl<T: Write> Write for Hashing<'_, T> {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        let n = self.w.write(buf)?;
+        let n = self.inner.write(buf)?;
         self.hash.bytes(buf[..n].iter().copied());
         Ok(n)
     }
     fn flush(&mut self) -> std::io::Result<()> {
-        self.w.flush()
+        self.inner.flush()
     }
 }
 
-/// Reads a written certificate back in a stream: its bytes must hash as written and, for JSON,
-/// parse as a certificate.
+impl<T: Read> Read for Hashing<'_, T> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.hash.bytes(buf[..n].iter().copied());
+        Ok(n)
+    }
+}
+
+/// Reads a written certificate back in one stream: its bytes must hash as written and, for
+/// JSON, parse as a certificate.
 fn read_back(p: &Path, written: u64, json: bool) -> anyhow::Result<()> {
     let err = |e: std::io::Error| anyhow::anyhow!("{}: {e}", p.display());
     let mut hash = Fnv1a::new();
-    let mut f = std::io::BufReader::new(std::fs::File::open(p).map_err(err)?);
-    loop {
-        let buf = f.fill_buf().map_err(err)?;
-        if buf.is_empty() {
-            break;
-        }
-        hash.bytes(buf.iter().copied());
-        let n = buf.len();
-        f.consume(n);
+    let file = std::fs::File::open(p).map_err(err)?;
+    let mut reader = std::io::BufReader::new(Hashing {
+        inner: file,
+        hash: &mut hash,
+    });
+    #[derive(serde::Deserialize)]
+    struct Head {
+        format: String,
     }
+    // The JSON parse reads to the end of the file; whatever it leaves is hashed too.
+    let head = json.then(|| serde_json::from_reader::<_, Head>(&mut reader));
+    std::io::copy(&mut reader, &mut std::io::sink()).map_err(err)?;
+    drop(reader);
     if hash.value() != written {
         anyhow::bail!(
             "{}: the written certificate does not read back identically",
             p.display()
         );
     }
-    if json {
-        #[derive(serde::Deserialize)]
-        struct Head {
-            format: String,
+    match head {
+        Some(Err(e)) => anyhow::bail!("{}: the written file is not JSON: {e}", p.display()),
+        Some(Ok(h)) if h.format != luc::certificate::FORMAT => {
+            anyhow::bail!("{}: the written file is not a certificate", p.display())
         }
-        let file = std::fs::File::open(p).map_err(err)?;
-        let head: Head = serde_json::from_reader(std::io::BufReader::new(file))
-            .map_err(|e| anyhow::anyhow!("{}: the written file is not JSON: {e}", p.display()))?;
-        if head.format != luc::certificate::FORMAT {
-            anyhow::bail!("{}: the written file is not a certificate", p.display());
-        }
+        _ => Ok(()),
     }
-    Ok(())
 }

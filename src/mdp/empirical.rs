@@ -40,15 +40,10 @@ impl LoggedSupport {
     }
 
     /// The successors logged from `(s, a)`, increasing; none when `N(s,a) = 0`.
-    pub fn successors(&self, s: usize, a: usize) -> impl Iterator<Item = usize> + '_ {
+    pub fn successors(&self, s: usize, a: usize) -> impl ExactSizeIterator<Item = usize> + '_ {
         let lo = self.triples.partition_point(|&(x, y, _)| (x, y) < (s, a));
         let hi = self.triples.partition_point(|&(x, y, _)| (x, y) <= (s, a));
         self.triples[lo..hi].iter().map(|&(_, _, t)| t)
-    }
-
-    /// `N(s,a) > 0`.
-    pub fn logged(&self, s: usize, a: usize) -> bool {
-        self.successors(s, a).next().is_some()
     }
 }
 

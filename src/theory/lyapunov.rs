@@ -189,7 +189,8 @@ pub fn check_cond2_empirical<S: Scalar>(
     let mut unlogged = Vec::new();
     for &s in d_states {
         for a in policy.support(s) {
-            if !logged_support.logged(s, a) {
+            let successors = logged_support.successors(s, a);
+            if successors.len() == 0 {
                 unlogged.push(UnloggedSupportPair {
                     state: s,
                     action: a,
@@ -197,7 +198,7 @@ pub fn check_cond2_empirical<S: Scalar>(
                 continue;
             }
             logged += 1;
-            for t in logged_support.successors(s, a) {
+            for t in successors {
                 cond2 = cond2.and(decrease(zeta_pi, s, a, t, tol, &mut violations));
             }
         }
