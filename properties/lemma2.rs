@@ -8,6 +8,7 @@ use crate::prop3::prop3;
 use luc::mdp::{Instance, dataset_states};
 use luc::num::{Rational, Tri};
 use luc::theory::lemma2::{Lemma2Verdict, check_lemma2};
+use luc::theory::reach::Condensation;
 use num_traits::{One, Zero};
 use proptest::prelude::*;
 
@@ -17,6 +18,7 @@ fn lemma2(inst: &Instance<Rational>) -> Lemma2Verdict<Rational> {
         &inst.mdp,
         &inst.policy,
         &inst.zeta,
+        &Condensation::new(&inst.mdp, &inst.policy),
         &d,
         inst.horizon.unwrap(),
         200_000,
@@ -181,7 +183,8 @@ proptest! {
             .map(|t| d.iter().flat_map(|&s0| (0..m).map(move |a0| (s0, a0))).map(|(s0, a0)| expected_zeta(inst, s0, a0, t).1).sum())
             .collect();
         let budget = total[h] * frac / 4 + extra;
-        let v = check_lemma2(&inst.mdp, &inst.policy, &inst.zeta, &d, h, budget, 1e-9);
+        let reach = Condensation::new(&inst.mdp, &inst.policy);
+        let v = check_lemma2(&inst.mdp, &inst.policy, &inst.zeta, &reach, &d, h, budget, 1e-9);
         if total[0] <= budget {
             let expect = (0..=h).filter(|&t| total[t] <= budget).max().unwrap();
             prop_assert_eq!(v.horizon_checked, expect);

@@ -10,6 +10,7 @@ use luc::certificate::ClaimId;
 use luc::mdp::{Instance, dataset_states};
 use luc::num::{Rational, Scalar, Tri};
 use luc::theory::prop3::{Prop3Verdict, Settled, check_prop3};
+use luc::theory::reach::Condensation;
 use num_traits::{One, Zero};
 use proptest::prelude::*;
 
@@ -22,6 +23,7 @@ pub fn prop3<S: Scalar>(inst: &Instance<S>) -> Prop3Verdict<S> {
         &inst.mdp,
         &inst.policy,
         &inst.zeta_pi(),
+        &Condensation::new(&inst.mdp, &inst.policy),
         &c,
         &d,
         &w,

@@ -3,12 +3,22 @@
 //! the fuzzer reaches the code a real input reaches. An `Err` is a correct answer to a bad file;
 //! only a panic, a hang or an allocation past the bound is a finding.
 
-/// `luc check FILE`: the `luc-mdp/1` fixture reader, then every claim's checker on what it
-/// accepts (Markdown and JSON rendering included).
+/// `luc check FILE`: the `luc-mdp/1` fixture reader (its parse cut into members held to the
+/// parse of the whole text), then every claim's checker on what it accepts (Markdown and JSON
+/// rendering included).
 pub fn fixture(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else {
         return;
     };
+    // A large fixture is parsed cut into its members (`luc::fixture::split`); whatever that
+    // parse accepts, the parse of the whole text must accept as the same fixture.
+    if let Some(cut) = luc::fixture::split::parse_members(text) {
+        let whole: Result<luc::fixture::RawFixture, _> = serde_json::from_str(text);
+        match whole {
+            Ok(whole) => assert_eq!(format!("{cut:?}"), format!("{whole:?}")),
+            Err(e) => panic!("the cut parse accepted a text the whole parse rejects: {e}"),
+        }
+    }
     let Ok(inst) = luc::fixture::parse(text, "fuzz.json", "fuzz") else {
         return;
     };

@@ -35,6 +35,7 @@ use crate::theory::lyapunov::{
 use crate::theory::lyapunov_exists::{ExistsVerdict, check_exists};
 use crate::theory::prop1::{Prop1Verdict, check_prop1};
 use crate::theory::prop3::{Prop3Verdict, check_prop3};
+use crate::theory::reach::Condensation;
 use crate::theory::region::{Region, reliable_region};
 use crate::theory::reliable::{Def2Verdict, check_reliable};
 use crate::theory::thm1::{LiteralVerdict, ReachableVerdict, literal, reachable};
@@ -264,8 +265,8 @@ pub fn certify_with<S: Scalar>(
     let weights = start_weights(&inst.dataset);
     let (max_steps, work_budget) = (settings.max_steps, settings.work_budget);
     let (
-        ((def3_exists, t_exists), (prop1, t_prop1)),
-        ((lemma2, t_lemma2), (prop3, t_prop3), (def3_emp, t_emp)),
+        ((def3_exists, t_exists), (prop1, t_prop1), (def3_emp, t_emp)),
+        (t_reach, (lemma2, t_lemma2), (prop3, t_prop3)),
     ) = rayon::join(
         || {
             (
@@ -273,18 +274,23 @@ pub fn certify_with<S: Scalar>(
                 timed("prop1.existence", || {
                     check_prop1(mdp, &inst.zeta, &c, &inst.dataset, &d, tol)
                 }),
+                timed("def3.empirical", || {
+                    check_cond2_empirical(pi, &zp, &inst.dataset, &d, tol)
+                }),
             )
         },
         || {
+            // One condensation of π's support graph serves Lemma 2 and Prop. 3.
+            let (reach, t_reach) = timed("support graph condensed", || Condensation::new(mdp, pi));
+            let budget = settings.path_budget;
             (
+                t_reach,
                 timed("lemma2.identity", || {
-                    check_lemma2(mdp, pi, &inst.zeta, &d, horizon, settings.path_budget, tol)
+                    check_lemma2(mdp, pi, &inst.zeta, &reach, &d, horizon, budget, tol)
                 }),
                 timed("prop3.bound", || {
-                    check_prop3(mdp, pi, &zp, &c, &d, &weights, max_steps, work_budget, tol)
-                }),
-                timed("def3.empirical", || {
-                    check_cond2_empirical(pi, &zp, &inst.dataset, &d, tol)
+                    let (z, w) = (&zp, &weights);
+                    check_prop3(mdp, pi, z, &reach, &c, &d, w, max_steps, work_budget, tol)
                 }),
             )
         },
@@ -296,7 +302,7 @@ pub fn certify_with<S: Scalar>(
     }
     phases.mark_parts(
         "def3.exists, def3.empirical, lemma2, prop3, prop1 (2 threads)",
-        vec![t_exists, t_prop1, t_lemma2, t_prop3, t_emp],
+        vec![t_exists, t_prop1, t_emp, t_reach, t_lemma2, t_prop3],
     );
 
     let certificate = Certificate {
@@ -596,18 +602,7 @@ mod tests {
             }
             cut_somewhere
         }
-        let mut texts: Vec<(String, String)> = crate::examples::list()
-            .into_iter()
-            .map(|(n, _)| (n.to_string(), crate::examples::get(n).unwrap().to_string()))
-            .collect();
-        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/counterexamples");
-        for entry in std::fs::read_dir(dir).unwrap() {
-            let path = entry.unwrap().path();
-            texts.push((
-                path.display().to_string(),
-                std::fs::read_to_string(&path).unwrap(),
-            ));
-        }
+        let texts = crate::test_util::fixture_texts("counterexamples");
         let mut cut = 0;
         for (name, text) in &texts {
             match parse(text, name, name) {

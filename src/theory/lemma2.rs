@@ -108,6 +108,7 @@ fn pair_max_reachable<S: Scalar>(
     mdp: &TabularMdp<S>,
     policy: &Policy<S>,
     zeta: &[S],
+    reach: &super::reach::Condensation,
 ) -> Vec<Option<S>> {
     let m = mdp.n_actions;
     let own = |s: usize| {
@@ -121,7 +122,7 @@ fn pair_max_reachable<S: Scalar>(
         (x, None) => x,
         (None, y) => y,
     };
-    super::reach::Condensation::new(mdp, policy).fold(own, join)
+    reach.fold(own, join)
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -249,15 +250,24 @@ impl<S: Scalar> Walk<'_, S> {
 }
 
 /// Lemma 2 on every trajectory prefix of length `≤ horizon` from every `(s₀, a₀)`, `s₀ ∈ D`.
+/// `reach` is π's support graph on `mdp` condensed ([`super::reach::Condensation::new`]), for the
+/// risk's upper bounds; Prop. 3's checker reads the same one.
+#[allow(clippy::too_many_arguments)]
 pub fn check_lemma2<S: Scalar>(
     mdp: &TabularMdp<S>,
     policy: &Policy<S>,
     zeta: &[S],
+    reach: &super::reach::Condensation,
     d_states: &[usize],
     horizon: usize,
     path_budget: usize,
     tol: f64,
 ) -> Lemma2Verdict<S> {
+    debug_assert_eq!(
+        reach.comp.len(),
+        mdp.n_states,
+        "a condensation of another model"
+    );
     let m = mdp.n_actions;
     let h = affordable_horizon(mdp, policy, d_states, horizon, path_budget);
     let gpow: Vec<S> = (0..=h + 1).map(|k| mdp.gamma.powi(k)).collect();
@@ -345,7 +355,7 @@ pub fn check_lemma2<S: Scalar>(
             }
             if out.risks.len() < 1000 {
                 let reach_max =
-                    reach_max.get_or_insert_with(|| pair_max_reachable(mdp, policy, zeta));
+                    reach_max.get_or_insert_with(|| pair_max_reachable(mdp, policy, zeta, reach));
                 let upper = risk.as_ref().map(|(lo, _)| {
                     match zeta_after(mdp, policy, reach_max, &mut mark, s0, a0, h) {
                         Some(z) => S::max_of(lo.clone(), z / zeta0.clone()),

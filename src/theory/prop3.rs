@@ -214,12 +214,14 @@ fn local_supermartingale<S: Scalar>(
 
 /// Proposition 3 on every `s ∈ D` and every `T ≥ 1`, decided as the module documentation says;
 /// each start is checked one `T` at a time for at most
-/// `min(max_steps, work_budget / (|D| (|P| + |S|)))` steps.
+/// `min(max_steps, work_budget / (|D| (|P| + |S|)))` steps. `reach` is π's support graph on `mdp`
+/// condensed ([`Condensation::new`]).
 #[allow(clippy::too_many_arguments)]
 pub fn check_prop3<S: Scalar>(
     mdp: &TabularMdp<S>,
     policy: &Policy<S>,
     zeta_pi: &[S],
+    reach: &Condensation,
     threshold: &S,
     d_states: &[usize],
     d_weights: &[(usize, u64)],
@@ -238,7 +240,12 @@ pub fn check_prop3<S: Scalar>(
         out.mean_zeta_on_d = Some(mean);
     }
     out.checked = true;
-    let chain = Chain::new(mdp, policy, zeta_pi, d_states, step_cap, tol);
+    debug_assert_eq!(
+        reach.comp.len(),
+        mdp.n_states,
+        "a condensation of another model"
+    );
+    let chain = Chain::new(mdp, policy, zeta_pi, reach, d_states, step_cap, tol);
     // The conjunctions over the starts and the `(s, T)` checked start from "no case refutes".
     (out.bound, out.identity, out.closed_variant) = (Tri::True, Tri::True, Tri::True);
     let mut tally = Tally::new();
@@ -344,7 +351,7 @@ struct Chain<'a, S: Scalar> {
     /// Per state, the least and largest `ζ(·,π)` over the states it reaches (itself included).
     reach_range: Vec<(S, S)>,
     /// The condensed support graph, for [`Chain::supermartingale_from`].
-    condensation: Condensation,
+    condensation: &'a Condensation,
     /// Per state: `E[ζ(s',π) | s] ≤ ζ(s,π)` at every state it reaches; computed when first asked.
     supermartingale: OnceCell<Vec<bool>>,
     /// The dense scratch vector of [`Walk::push_forward`], zero between uses, shared by the
@@ -357,13 +364,13 @@ impl<'a, S: Scalar> Chain<'a, S> {
         mdp: &'a TabularMdp<S>,
         policy: &'a Policy<S>,
         zeta_pi: &'a [S],
+        condensation: &'a Condensation,
         d_states: &'a [usize],
         step_cap: usize,
         tol: f64,
     ) -> Self {
         let delta = one_step_growth(mdp, policy, zeta_pi);
         let (max_delta, argmax_delta) = max_on_d(&delta, d_states);
-        let condensation = Condensation::new(mdp, policy);
         let one_minus_g = S::one() - mdp.gamma.clone();
         let m_over = max_delta.clone() / one_minus_g.clone();
         Chain {
