@@ -13,7 +13,7 @@
 
 use luc::data::collect::{DatasetKind, collect};
 use luc::deep::agent::Agent;
-use luc::deep::certify::{Settings, Source, certify};
+use luc::deep::certify::{Settings, Source, Training, certify};
 use luc::deep::config::{Algo, Config};
 use luc::sim::Kind as EnvKind;
 use std::time::Instant;
@@ -41,19 +41,23 @@ fn main() {
         let agent = Agent::new(c.clone(), d, a, (&stats.0, &stats.1), Device::Cpu).expect("agent");
         let source = Source {
             checkpoint: format!("untrained {preset} agent"),
+            checkpoint_format: "luc-agent/1".into(),
             checkpoint_sha256: "-".into(),
-            algo: "luc".into(),
+            converted_from: None,
             env: "halfcheetah".into(),
-            task: "medium".into(),
-            preset: preset.into(),
-            train_seed: 0,
-            updates: 0,
             num_qs: c.num_qs,
+            training: Some(Training {
+                algo: "luc".into(),
+                task: "medium".into(),
+                preset: preset.into(),
+                train_seed: 0,
+                updates: 0,
+                trained_on_this_dataset: false,
+            }),
             dataset: "random halfcheetah, 20000 rows".into(),
             dataset_rows: data.len(),
             dataset_sha256: luc::deep::certify::provenance::dataset_sha256(&data),
             dataset_fingerprint: "-".into(),
-            trained_on_this_dataset: false,
         };
         let s = Settings::default();
         let t = Instant::now();

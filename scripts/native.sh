@@ -12,6 +12,8 @@
 #                    with its [mujoco] extra it records the parity trajectories.
 #   torch 2.11.0   — tch =0.24.0 expects exactly this libtorch; .native/libtorch links the wheel's
 #                    torch/ folder (include/, lib/), which LIBTORCH in .cargo/config.toml names.
+#   safetensors 0.8.0 — (with torch) the Python side of luc-policy-critic/1 files,
+#                    scripts/export_policy.py.
 #   stormpy 2.0.0  — Storm's Python bindings (a binary wheel, ~49 MB, Storm bundled): tests/storm.rs
 #                    model-checks `luc export --format prism` with it (scripts/storm_check.py).
 #   h5py 3.16.0    — the reference HDF5 implementation (libhdf5 inside the wheel) for the interop
@@ -36,6 +38,7 @@ PY="${PYTHON:-python3}"
 MUJOCO_VERSION=3.17.0
 GYMNASIUM_VERSION=1.4.0
 TORCH_VERSION=2.11.0
+SAFETENSORS_VERSION=0.8.0
 STORMPY_VERSION=2.0.0
 H5PY_VERSION=3.16.0
 AFL_VERSION=0.18.2
@@ -92,6 +95,11 @@ for part in "${want[@]}"; do
         # LIBTORCH (.cargo/config.toml) points here: include/ and lib/ of the wheel.
         ln -sfn "$site" "$ROOT/libtorch"
         stamp torch "$TORCH_VERSION"
+      fi
+      if ! "$VENV/bin/python" -c "import importlib.metadata as m, sys; sys.exit(m.version('safetensors') != '$SAFETENSORS_VERSION')" 2>/dev/null; then
+        "${PIP[@]}" install --only-binary=safetensors "safetensors==$SAFETENSORS_VERSION"
+        "$VENV/bin/python" -c "import safetensors.torch" \
+          || { echo "error: safetensors $SAFETENSORS_VERSION does not import from $VENV" >&2; exit 1; }
       fi
       ;;
     storm)

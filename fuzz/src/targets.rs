@@ -84,10 +84,9 @@ pub fn hdf5(data: &[u8]) {
     let _ = luc::data::h5::read_d4rl_bytes(data.to_vec(), "fuzz.hdf5", opts);
 }
 
-/// `luc certify`, `luc eval`, `luc bench`: the `luc-agent/1` safetensors checkpoint reader,
-/// tensors loaded on the CPU.
+/// `luc certify`, `luc eval`, `luc bench`: the policy file reader (`luc-agent/1` checkpoints and
+/// `luc-policy-critic/1` files, the probe evaluated), tensors loaded on the CPU.
 #[cfg(feature = "deep")]
 pub fn safetensors(data: &[u8]) {
-    let _ =
-        luc::deep::checkpoint::load_checkpoint_bytes(data, "fuzz.safetensors", tch::Device::Cpu);
+    let _ = luc::deep::checkpoint::load_bytes(data, "fuzz.safetensors", tch::Device::Cpu);
 }

@@ -17,7 +17,8 @@ enum BenchCommand {
     /// Table 2 (App. B.3): each checkpoint without perturbation and under its environment's
     /// Table 5 state perturbations; one row per level, one column per agent.
     Ood {
-        /// Checkpoints, as PATH or NAME=PATH (default name: ALGO-sSEED).
+        /// Checkpoints (`luc-agent/1` or `luc-policy-critic/1`), as PATH or NAME=PATH (default name:
+        /// ALGO-sSEED, or the file stem of a `luc-policy-critic/1`).
         #[arg(required = true)]
         checkpoints: Vec<String>,
         /// Table 5 levels, 0 meaning none.
@@ -104,23 +105,29 @@ pub fn run(_: Args) -> Outcome {
 
 #[cfg(all(feature = "sim", feature = "deep"))]
 pub fn run(a: Args) -> Outcome {
-    use luc::deep::agent::Agent;
     use luc::deep::bench::{self, Attack};
-    use luc::deep::checkpoint;
+    use luc::deep::certify::Checkpoint;
+    use luc::deep::checkpoint::Origin;
+    use luc::deep::policy::PolicyCritic;
     use std::path::Path;
     luc::deep::tune_allocator();
-    // PATH or NAME=PATH; the default name is ALGO-sSEED.
-    let load = |checkpoints: &[String], dev| -> anyhow::Result<Vec<(String, Agent)>> {
+    // PATH or NAME=PATH; the default name is ALGO-sSEED for a luc-agent/1 checkpoint, the file
+    // stem for a luc-policy-critic/1 file.
+    let load = |checkpoints: &[String], dev| -> anyhow::Result<Vec<(String, Checkpoint)>> {
         let mut agents = Vec::new();
         for c in checkpoints {
             let (label, path) = match c.split_once('=') {
                 Some((n, p)) if !n.is_empty() => (Some(n.to_string()), p),
                 _ => (None, c.as_str()),
             };
-            let (agent, meta) = checkpoint::load_checkpoint(Path::new(path), dev)?;
-            let label = label
-                .unwrap_or_else(|| format!("{}-s{}", meta.config.algo.name(), meta.config.seed));
-            agents.push((label, agent));
+            let ck = Checkpoint::read(Path::new(path), dev)?;
+            let label = label.unwrap_or_else(|| match &ck.origin {
+                Origin::Agent(meta) => format!("{}-s{}", meta.config.algo.name(), meta.config.seed),
+                Origin::Layout => Path::new(path)
+                    .file_stem()
+                    .map_or_else(|| path.to_string(), |s| s.to_string_lossy().into_owned()),
+            });
+            agents.push((label, ck));
         }
         Ok(agents)
     };
@@ -144,11 +151,12 @@ pub fn run(a: Args) -> Outcome {
                 let Some((name, r, path)) = parsed.filter(|p| !p.0.is_empty()) else {
                     anyhow::bail!("{c}: expected NAME@RANDOMNESS=CHECKPOINT");
                 };
-                let (agent, _) = checkpoint::load_checkpoint(Path::new(&path), dev)?;
-                agents.push((name, r, agent));
+                agents.push((name, r, Checkpoint::read(Path::new(&path), dev)?));
             }
-            let cells: Vec<(String, f64, &Agent)> =
-                agents.iter().map(|(n, r, a)| (n.clone(), *r, a)).collect();
+            let cells: Vec<(String, f64, &dyn PolicyCritic)> = agents
+                .iter()
+                .map(|(n, r, a)| (n.clone(), *r, a.policy.as_ref()))
+                .collect();
             let table = bench::noisy(&cells, common.episodes(), common.seed, common.confidence())?;
             return write(&table, &common);
         }
@@ -158,7 +166,7 @@ pub fn run(a: Args) -> Outcome {
             common,
         } => {
             let agents = load(&checkpoints, common.torch.device()?)?;
-            let rows = bench::ood_rows(&agents[0].1.cfg.env, &levels, common.seed)?;
+            let rows = bench::ood_rows(&agents[0].1.policy.spec().env, &levels, common.seed)?;
             ("ood", agents, rows, common)
         }
         BenchCommand::Attack {
@@ -177,7 +185,10 @@ pub fn run(a: Args) -> Outcome {
             ("attack", agents, rows, common)
         }
     };
-    let named: Vec<(String, &Agent)> = agents.iter().map(|(n, a)| (n.clone(), a)).collect();
+    let named: Vec<(String, &dyn PolicyCritic)> = agents
+        .iter()
+        .map(|(n, a)| (n.clone(), a.policy.as_ref()))
+        .collect();
     let table = bench::run(
         name,
         &named,

@@ -14,7 +14,9 @@ use std::path::PathBuf;
 #[derive(clap::Args)]
 #[cfg_attr(not(all(feature = "sim", feature = "deep")), allow(dead_code))]
 pub struct Args {
-    /// The checkpoint (not with --plan).
+    /// The policy (not with --plan): a `luc-agent/1` checkpoint of `luc train`, or a
+    /// `luc-policy-critic/1` file (a policy trained elsewhere, converted by
+    /// scripts/export_policy.py; docs/formats.md).
     #[arg(required_unless_present_any = ["plan", "print_config"])]
     checkpoint: Option<PathBuf>,
     /// A D4RL-layout file with infos/qpos and infos/qvel (e.g. the training set).
@@ -230,7 +232,7 @@ pub fn run(a: Args) -> Outcome {
     let file = dataset.display().to_string();
     let data = luc::data::h5::read_d4rl(dataset)?;
     if let Some(w) = witness {
-        print_json(&replay(&ck.agent, &data, &file, &settings, w)?)?;
+        print_json(&replay(ck.policy.as_ref(), &data, &file, &settings, w)?)?;
         return success();
     }
     let cert = ck.certify(&data, &file, &settings, dev, true)?;

@@ -3,7 +3,8 @@
 use super::{Format, Outcome, TorchArgs};
 use std::path::PathBuf;
 
-/// Evaluate a checkpoint (needs `--features sim,deep`): episode returns and D4RL normalised
+/// Evaluate a policy (needs `--features sim,deep`): a `luc-agent/1` checkpoint or a
+/// `luc-policy-critic/1` file; episode returns and D4RL normalised
 /// scores of the deterministic policy tanh(mean).
 #[derive(clap::Args)]
 #[cfg_attr(not(all(feature = "sim", feature = "deep")), allow(dead_code))]
@@ -28,42 +29,68 @@ pub fn run(_: Args) -> Outcome {
 
 #[cfg(all(feature = "sim", feature = "deep"))]
 pub fn run(a: Args) -> Outcome {
-    use luc::deep::{checkpoint, eval};
+    use luc::deep::certify::Checkpoint;
+    use luc::deep::checkpoint::Origin;
+    use luc::deep::eval;
     luc::deep::tune_allocator();
     let (episodes, seed) = (a.episodes.unwrap_or(eval::EPISODES), a.seed);
     if episodes == 0 {
         anyhow::bail!("--episodes must be at least 1");
     }
     let dev = a.torch.device()?;
-    let (agent, meta) = checkpoint::load_checkpoint(&a.checkpoint, dev)?;
-    let e = eval::evaluate(&agent, episodes, |k| seed.wrapping_add(k))?;
+    let ck = Checkpoint::read(&a.checkpoint, dev)?;
+    let e = eval::evaluate(ck.policy.as_ref(), episodes, |k| seed.wrapping_add(k))?;
     match a.format {
         Format::Json => {
-            let v = serde_json::json!({
+            let mut v = serde_json::json!({
                 "checkpoint": a.checkpoint.display().to_string(),
-                "config": meta.config,
-                "step": meta.step,
+                "checkpoint_format": ck.format,
                 "evaluation": e,
             });
+            match &ck.origin {
+                Origin::Agent(meta) => {
+                    v["config"] = serde_json::to_value(&meta.config)?;
+                    v["step"] = meta.step.into();
+                }
+                Origin::Layout => {
+                    v["env"] = ck.policy.spec().env.clone().into();
+                    v["converted_from"] = ck.converted_from.clone().into();
+                }
+            }
             super::print_json(&v)?;
         }
         Format::Md => {
-            let c = &meta.config;
-            println!(
-                "# {} — {} on {}-{} ({} preset, seed {}), {} updates",
-                a.checkpoint.display(),
-                c.algo.name(),
-                c.env,
-                c.task,
-                c.preset,
-                c.seed,
-                meta.step
-            );
-            if let Some(l) = &c.luc {
-                println!(
-                    "\nLUC penalty slot: {:?} (β = {}, λ_LUC = {})",
-                    l.slot, l.beta, l.weight
-                );
+            match &ck.origin {
+                Origin::Agent(meta) => {
+                    let c = &meta.config;
+                    println!(
+                        "# {} — {} on {}-{} ({} preset, seed {}), {} updates",
+                        a.checkpoint.display(),
+                        c.algo.name(),
+                        c.env,
+                        c.task,
+                        c.preset,
+                        c.seed,
+                        meta.step
+                    );
+                    if let Some(l) = &c.luc {
+                        println!(
+                            "\nLUC penalty slot: {:?} (β = {}, λ_LUC = {})",
+                            l.slot, l.beta, l.weight
+                        );
+                    }
+                }
+                Origin::Layout => {
+                    println!(
+                        "# {} — a {} policy on {}",
+                        a.checkpoint.display(),
+                        ck.format,
+                        ck.policy.spec().env
+                    );
+                    if let Some(from) = &ck.converted_from {
+                        println!("\nConverted from: {from}");
+                    }
+                }
             }
             println!("\n| episode | seed | length | return | normalised score |");
             println!("|---|---|---|---|---|");

@@ -13,6 +13,7 @@
 
 use super::config::{Algo, Config, LucSlot, PbrlConfig};
 use super::nets::{EnsembleCritic, PolicySample, TanhGaussianPolicy};
+use super::policy::{PolicyCritic, PolicySpec};
 use crate::error::{Error, Result};
 use serde::Serialize;
 use tch::nn::{self, Init};
@@ -196,6 +197,8 @@ pub struct Agent {
     pub step: u64,
     /// The perturbation unit per observation dimension: the dataset's σ with `norm_input`, else 1.
     noise_unit: Tensor,
+    /// What `PolicyCritic::spec` reports of it (from `cfg` and the dimensions).
+    pub(super) spec: PolicySpec,
 }
 
 impl Agent {
@@ -257,6 +260,14 @@ impl Agent {
         } else {
             Tensor::ones([d], (Kind::Float, device))
         };
+        let spec = PolicySpec {
+            env: cfg.env.clone(),
+            gamma: cfg.gamma,
+            obs_dim,
+            act_dim,
+            num_qs: cfg.num_qs.max(0) as usize,
+            device,
+        };
         Ok(Agent {
             opt_q: Adam::new(&q_params, cfg.q_lr),
             opt_pi: Adam::new(&pi_params, cfg.policy_lr),
@@ -275,6 +286,7 @@ impl Agent {
             pi_params,
             step: 0,
             noise_unit,
+            spec,
         })
     }
 
@@ -801,6 +813,22 @@ pub fn copy_named(mine: &[(String, Tensor)], saved: &[(String, Tensor)], file: &
         ));
     }
     Ok(())
+}
+
+/// The agent as the certificate, `luc eval` and `luc bench` read it.
+impl PolicyCritic for Agent {
+    fn spec(&self) -> &PolicySpec {
+        &self.spec
+    }
+    fn pi_params(&self, obs: &Tensor) -> Result<(Tensor, Tensor)> {
+        Ok(self.pi.trunk(obs))
+    }
+    fn q_all(&self, obs: &Tensor, act: &Tensor) -> Result<Tensor> {
+        Ok(self.q.forward(obs, act))
+    }
+    fn obs_std(&self) -> Option<Tensor> {
+        self.cfg.norm_input.then(|| self.q.norm.std.shallow_clone())
+    }
 }
 
 #[cfg(test)]

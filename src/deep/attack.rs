@@ -1,7 +1,8 @@
 //! [features `sim`, `deep`] RORL's observation attacks (App. B.1): `random`, `action_diff` and
 //! `min_Q` within the box |δ_d| ≤ ε·σ_d, used by the evaluation episodes and `luc bench attack`.
 
-use super::agent::{Agent, jeffrey};
+use super::agent::jeffrey;
+use super::policy::PolicyCritic;
 use crate::error::{Error, Result};
 use serde::Serialize;
 use tch::{Kind, Tensor};
@@ -39,23 +40,23 @@ pub const CANDIDATES: i64 = 50;
 /// attack does not depend on which other rows are in the batch (episodes that end early do not
 /// shift the others' noise). No gradient.
 pub fn attacked(
-    agent: &Agent,
+    policy: &dyn PolicyCritic,
     obs: &Tensor,
     attack: Attack,
     eps: f64,
     seeds: &[u64],
 ) -> Result<Tensor> {
-    if !agent.cfg.norm_input {
+    let Some(sigma) = policy.obs_std() else {
         return Err(Error::Usage(
-            "the attack's budget is ε·σ with σ the dataset's observation std, which a checkpoint \
-             trained with norm_input = false does not store"
+            "the attack's budget is ε·σ with σ the dataset's observation std, which a policy \
+             without observation normalisation (a checkpoint trained with norm_input = false, a \
+             luc-policy-critic/1 file without obs_norm) does not store"
                 .into(),
         ));
-    }
+    };
     if !(eps.is_finite() && eps >= 0.0) {
         return Err(Error::Usage(format!("--eps {eps}: must be finite and ≥ 0")));
     }
-    let sigma = agent.q.norm.std.shallow_clone();
     let (b, d) = (obs.size()[0], obs.size()[1]);
     if seeds.len() as i64 != b {
         return Err(Error::Usage(format!(
@@ -63,7 +64,7 @@ pub fn attacked(
             seeds.len()
         )));
     }
-    Ok(tch::no_grad(|| {
+    tch::no_grad(|| -> Result<Tensor> {
         let box_noise = |n: i64| {
             let rows: Vec<Tensor> = seeds
                 .iter()
@@ -75,12 +76,12 @@ pub fn attacked(
             (Tensor::cat(&rows, 0) * 2.0 - 1.0) * eps * &sigma
         };
         match attack {
-            Attack::Random => obs + box_noise(1).view([b, d]),
+            Attack::Random => Ok(obs + box_noise(1).view([b, d])),
             Attack::ActionDiff => {
                 let n = CANDIDATES;
                 let cand = obs.unsqueeze(1) + box_noise(n);
-                let (m0, l0) = agent.pi.trunk(obs);
-                let (m, l) = agent.pi.trunk(&cand.view([b * n, d]));
+                let (m0, l0) = policy.pi_params(obs)?;
+                let (m, l) = policy.pi_params(&cand.view([b * n, d]))?;
                 let a = m.size()[1];
                 let div = jeffrey(
                     &m0.unsqueeze(1),
@@ -88,26 +89,23 @@ pub fn attacked(
                     &m.view([b, n, a]),
                     &l.view([b, n, a]),
                 );
-                gather_rows(&cand, &div.argmax(1, false))
+                Ok(gather_rows(&cand, &div.argmax(1, false)))
             }
             Attack::MinQ => {
                 let n = CANDIDATES + 1;
                 let noise = box_noise(CANDIDATES);
                 let zero = Tensor::zeros([b, 1, d], (Kind::Float, obs.device()));
                 let cand = obs.unsqueeze(1) + Tensor::cat(&[zero, noise], 1);
-                let act = agent.pi.deterministic(&cand.view([b * n, d]));
+                let act = policy.act(&cand.view([b * n, d]))?;
                 let truth = obs
                     .unsqueeze(1)
                     .expand([b, n, d], false)
                     .reshape([b * n, d]);
-                let q = agent
-                    .q
-                    .forward(&truth, &act)
-                    .mean_dim(0, false, Kind::Float);
-                gather_rows(&cand, &q.view([b, n]).argmin(1, false))
+                let q = policy.q_all(&truth, &act)?.mean_dim(0, false, Kind::Float);
+                Ok(gather_rows(&cand, &q.view([b, n]).argmin(1, false)))
             }
         }
-    }))
+    })
 }
 
 /// `cand[i, idx[i], :]` for each i: `[B, n, D]`, `[B]` → `[B, D]`.

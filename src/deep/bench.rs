@@ -29,9 +29,10 @@
 //!   (the robot did not fall), under each condition against the unperturbed one, paired by
 //!   episode seed: the discordant counts and McNemar's exact p-value ([`stats::mcnemar_exact`]).
 
-use super::agent::{Agent, step_seed};
+use super::agent::step_seed;
 pub use super::attack::{Attack, CANDIDATES, attacked};
 use super::eval::{Conditions, Evaluation, evaluate_under};
+use super::policy::PolicyCritic;
 use crate::error::{Error, Result};
 use crate::sim::MAX_EPISODE_STEPS;
 use crate::stats::{self, Interval};
@@ -128,7 +129,7 @@ pub fn check_confidence(confidence: f64) -> Result<()> {
 /// `seed` too.
 pub fn run(
     bench: &str,
-    agents: &[(String, &Agent)],
+    agents: &[(String, &dyn PolicyCritic)],
     rows: &[(String, Conditions)],
     episodes: usize,
     seed: u64,
@@ -141,11 +142,11 @@ pub fn run(
     if episodes == 0 {
         return Err(Error::Usage("--episodes must be at least 1".into()));
     }
-    let env = agents[0].1.cfg.env.clone();
-    if let Some((name, a)) = agents.iter().find(|(_, a)| a.cfg.env != env) {
+    let env = agents[0].1.spec().env.clone();
+    if let Some((name, a)) = agents.iter().find(|(_, a)| a.spec().env != env) {
         return Err(Error::Usage(format!(
             "{name}: trained on {}, the first checkpoint on {env}; a table compares agents of one environment",
-            a.cfg.env
+            a.spec().env
         )));
     }
     let mut cells = Vec::new();
@@ -153,7 +154,7 @@ pub fn run(
         let mut row = Vec::new();
         for (_, agent) in agents {
             row.push(evaluate_under(
-                agent,
+                *agent,
                 episodes,
                 |k| seed.wrapping_add(k),
                 cond,
@@ -175,7 +176,7 @@ pub fn run(
 /// (agent, randomness) cell, each evaluated without perturbation on the same episode seeds. Every
 /// agent needs a checkpoint at every randomness given for any agent (the error names the gap).
 pub fn noisy(
-    cells: &[(String, f64, &Agent)],
+    cells: &[(String, f64, &dyn PolicyCritic)],
     episodes: usize,
     seed: u64,
     confidence: f64,
@@ -205,12 +206,12 @@ pub fn noisy(
         }
     }
     levels.sort_by(f64::total_cmp);
-    let env = cells[0].2.cfg.env.clone();
+    let env = cells[0].2.spec().env.clone();
     let mut out = Vec::new();
     for &r in &levels {
         let mut row = Vec::new();
         for n in &names {
-            let found: Vec<&&Agent> = cells
+            let found: Vec<&&dyn PolicyCritic> = cells
                 .iter()
                 .filter(|(m, q, _)| m == n && *q == r)
                 .map(|(_, _, a)| a)
@@ -220,10 +221,10 @@ pub fn noisy(
                 [] => return Err(Error::Usage(format!("{n}@{r}: no checkpoint given"))),
                 _ => return Err(Error::Usage(format!("{n}@{r}: given twice"))),
             };
-            if agent.cfg.env != env {
+            if agent.spec().env != env {
                 return Err(Error::Usage(format!(
                     "{n}@{r}: trained on {}, the first checkpoint on {env}",
-                    agent.cfg.env
+                    agent.spec().env
                 )));
             }
             row.push(super::eval::evaluate(agent, episodes, |k| {
@@ -1082,7 +1083,7 @@ impl BenchTable {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::deep::agent::jeffrey;
+    use crate::deep::agent::{Agent, jeffrey};
     use crate::deep::config::{Algo, Config};
     use crate::deep::tests::torch_rng_lock as lock;
     use tch::Device;

@@ -4,9 +4,12 @@
 //! the agent and its optimisers, with a header entry `luc` that is the JSON of [`CheckpointMeta`]:
 //! the configuration, the update count, the Adam step counts, and which dataset the run learns
 //! from (file, rows, fingerprint). Behaviour policies (`luc-policy/1`) use the same tensor I/O.
+//! [`load_bytes`] reads a policy file to certify: such a checkpoint, or a `luc-policy-critic/1`
+//! file of [`super::policy`].
 
 use super::agent::Agent;
 use super::config::Config;
+use super::policy::PolicyCritic;
 use crate::data::{D4rlArrays, NextObs};
 use crate::error::{Error, Result};
 use crate::hash::Fnv1a;
@@ -223,4 +226,68 @@ pub fn load_checkpoint_bytes(
     agent.step = meta.step;
     [agent.opt_q.t, agent.opt_pi.t, agent.opt_alpha.t] = meta.adam_steps;
     Ok((agent, meta))
+}
+
+/// What produced a policy file's networks.
+pub enum Origin {
+    /// A `luc-agent/1` checkpoint of `luc train`, with its header.
+    Agent(Box<CheckpointMeta>),
+    /// A `luc-policy-critic/1` file, converted from another framework or written by hand.
+    Layout,
+}
+
+/// A policy file's contents: the policy and where it came from.
+pub struct Loaded {
+    /// The header's `format`: `luc-agent/1` or `luc-policy-critic/1`.
+    pub format: String,
+    pub policy: Box<dyn PolicyCritic>,
+    pub origin: Origin,
+    /// The layout's `source`, what it was converted from (`None` for a `luc-agent/1`).
+    pub converted_from: Option<String>,
+}
+
+/// Reads a policy file's bytes (`file` names it in errors) onto `device`: a `luc-agent/1`
+/// checkpoint or a `luc-policy-critic/1` file, told apart by the format in the header entry
+/// `luc`.
+pub fn load_bytes(bytes: &[u8], file: &str, device: Device) -> Result<Loaded> {
+    /// The header's format tag, every other field ignored.
+    #[derive(serde::Deserialize)]
+    struct Tag {
+        format: String,
+    }
+    let (tag, _) = parse_tensors::<Tag>(bytes, file, None)?;
+    let (policy, origin, converted_from): (Box<dyn PolicyCritic>, _, _) = match tag.format.as_str()
+    {
+        CHECKPOINT_FORMAT => {
+            let (agent, meta) = load_checkpoint_bytes(bytes, file, device)?;
+            (Box::new(agent), Origin::Agent(Box::new(meta)), None)
+        }
+        super::policy::LAYOUT_FORMAT => {
+            let (header, tensors) = parse_tensors::<serde_json::Value>(bytes, file, Some(device))?;
+            let p = super::policy::LayoutPolicy::from_parts(
+                &header.to_string(),
+                tensors,
+                file,
+                device,
+            )?;
+            let from = p.header.source.clone();
+            (Box::new(p), Origin::Layout, from)
+        }
+        other => {
+            return Err(Error::invalid(
+                file,
+                "header.luc.format",
+                format!(
+                    "{other}: expected {CHECKPOINT_FORMAT} or {}",
+                    super::policy::LAYOUT_FORMAT
+                ),
+            ));
+        }
+    };
+    Ok(Loaded {
+        format: tag.format,
+        policy,
+        origin,
+        converted_from,
+    })
 }

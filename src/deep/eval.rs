@@ -3,7 +3,8 @@
 //! evaluations of `luc train`).
 
 #[cfg(feature = "sim")]
-use super::agent::{Agent, step_seed};
+use super::agent::step_seed;
+use super::policy::PolicyCritic;
 #[cfg(feature = "sim")]
 use crate::data;
 #[cfg(feature = "sim")]
@@ -36,8 +37,12 @@ pub const EPISODES: usize = 10;
 /// bounds by the environment), all episodes in lockstep so that the actor runs once per step on
 /// the live episodes; episode `k` resets with `seeds(k)`.
 #[cfg(feature = "sim")]
-pub fn evaluate(agent: &Agent, episodes: usize, seeds: impl Fn(u64) -> u64) -> Result<Evaluation> {
-    evaluate_under(agent, episodes, seeds, &Conditions::default())
+pub fn evaluate(
+    policy: &dyn PolicyCritic,
+    episodes: usize,
+    seeds: impl Fn(u64) -> u64,
+) -> Result<Evaluation> {
+    evaluate_under(policy, episodes, seeds, &Conditions::default())
 }
 
 /// The conditions of an evaluation: the paper's robustness experiments.
@@ -57,16 +62,17 @@ pub struct Conditions {
 /// the attacked observation.
 #[cfg(feature = "sim")]
 pub fn evaluate_under(
-    agent: &Agent,
+    policy: &dyn PolicyCritic,
     episodes: usize,
     seeds: impl Fn(u64) -> u64,
     cond: &Conditions,
 ) -> Result<Evaluation> {
-    let dims = (agent.obs_dim, agent.act_dim);
+    let spec = policy.spec();
+    let dims = (spec.obs_dim as i64, spec.act_dim as i64);
     rollouts(
-        &agent.cfg.env,
+        &spec.env,
         dims,
-        agent.device,
+        spec.device,
         episodes,
         seeds,
         cond,
@@ -77,9 +83,9 @@ pub fn evaluate_under(
                     .iter()
                     .map(|&k| step_seed(step_seed(cond.attack_seed, k as u64), t))
                     .collect();
-                x = super::attack::attacked(agent, &x, attack, eps, &seeds)?;
+                x = super::attack::attacked(policy, &x, attack, eps, &seeds)?;
             }
-            Ok(agent.act(&x))
+            policy.act(&x)
         },
     )
 }

@@ -6,6 +6,8 @@
 //! with the reference's initialisations), [`agent`] (the losses, as small named functions, and
 //! the update that orders them per algorithm), [`config`] (the presets: every hyperparameter
 //! and default), [`checkpoint`] (the safetensors files of agents and behaviour policies),
+//! [`policy`] (what a certificate reads of a policy, and the `luc-policy-critic/1` layout of
+//! policies trained elsewhere),
 //! `eval` and `attack` (evaluation episodes, plain, perturbed or attacked), [`train`]
 //! (offline runs), `behaviour` (online SAC and the behaviour policies), `bench` (the
 //! robustness experiments) and `certify` (the statistical certificate). The library is found
@@ -25,6 +27,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod eval;
 pub mod nets;
+pub mod policy;
 pub mod train;
 
 use crate::error::{Error, Result};

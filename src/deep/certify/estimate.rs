@@ -118,35 +118,42 @@ pub struct ZetaFn {
 }
 
 impl ZetaFn {
-    pub fn new(agent: &Agent, n: usize, seed: u64) -> ZetaFn {
-        let a = agent.act_dim;
-        let e = normals(seed, n * a as usize);
+    pub fn new(policy: &dyn PolicyCritic, n: usize, seed: u64) -> ZetaFn {
+        let e = normals(seed, n * policy.spec().act_dim);
+        ZetaFn::with_noise(policy, &e, n, seed)
+    }
+
+    /// The estimator with given noise vectors ε₁…ε_n (`eps`: `[n·act_dim]`, vector-major);
+    /// `seed` is only recorded.
+    pub fn with_noise(policy: &dyn PolicyCritic, eps: &[f32], n: usize, seed: u64) -> ZetaFn {
+        let spec = policy.spec();
         ZetaFn {
-            eps: Tensor::from_slice(&e)
-                .view([1, n as i64, a])
-                .to_device(agent.device),
+            eps: Tensor::from_slice(eps)
+                .view([1, n as i64, spec.act_dim as i64])
+                .to_device(spec.device),
             n,
             seed,
         }
     }
 
     /// ζ̂ at the rows of `obs` (`[B·D]`, row-major), in passes of [`CHUNK`] states.
-    pub fn eval(&self, agent: &Agent, obs: &[f32]) -> Result<Zeta> {
-        let d = agent.obs_dim as usize;
-        let (a, n) = (agent.act_dim, self.n as i64);
+    pub fn eval(&self, policy: &dyn PolicyCritic, obs: &[f32]) -> Result<Zeta> {
+        let spec = policy.spec();
+        let d = spec.obs_dim;
+        let (a, n) = (spec.act_dim as i64, self.n as i64);
         let samples = chunked(obs, d, self.n, |chunk| {
             let b = CHUNK as i64;
-            let z = tch::no_grad(|| {
+            let z = tch::no_grad(|| -> Result<Tensor> {
                 let s = Tensor::from_slice(chunk)
                     .view([b, d as i64])
-                    .to_device(agent.device);
-                let (mean, log_std) = agent.pi.trunk(&s);
+                    .to_device(spec.device);
+                let (mean, log_std) = policy.pi_params(&s)?;
                 let act = (mean.unsqueeze(1) + log_std.exp().unsqueeze(1) * &self.eps)
                     .tanh()
                     .reshape([b * n, a]);
                 let sr = s.repeat_interleave_self_int(n, 0, None);
-                agent.q.forward(&sr, &act).std_dim(0, true, false)
-            });
+                Ok(policy.q_all(&sr, &act)?.std_dim(0, true, false))
+            })?;
             to_f64(&z)
         })?;
         let mean = samples
@@ -165,17 +172,18 @@ impl ZetaFn {
 /// `tanh(μ(s) + σ(s)ε)` for each of the `noise.len() / (B·A)` noise vectors of a state
 /// (`noise`: state-major, `[B·m·A]`), in passes of [`CHUNK`] states.
 pub(super) fn policy_actions(
-    agent: &Agent,
+    policy: &dyn PolicyCritic,
     obs: &[f32],
     noise: Option<&[f32]>,
 ) -> Result<Vec<f32>> {
-    let (d, a) = (agent.obs_dim as usize, agent.act_dim as usize);
+    let spec = policy.spec();
+    let (d, a) = (spec.obs_dim, spec.act_dim);
     let b = obs.len() / d;
     let heads = chunked(obs, d, 2 * a, |chunk| {
         let s = Tensor::from_slice(chunk)
             .view([CHUNK as i64, d as i64])
-            .to_device(agent.device);
-        let (mean, log_std) = tch::no_grad(|| agent.pi.trunk(&s));
+            .to_device(spec.device);
+        let (mean, log_std) = tch::no_grad(|| policy.pi_params(&s))?;
         to_f32(&Tensor::cat(&[mean, log_std], 1))
     })?;
     let Some(noise) = noise else {
@@ -263,7 +271,7 @@ pub(super) const SUCC_STATES: usize = 2048;
 /// successor's ζ̂ with its margin, standard error and verdict at κ.
 #[allow(clippy::too_many_arguments)]
 pub fn decrease(
-    agent: &Agent,
+    policy: &dyn PolicyCritic,
     kind: EnvKind,
     zf: &ZetaFn,
     states: &[SimState],
@@ -272,7 +280,7 @@ pub fn decrease(
     m: usize,
     kappa: f64,
 ) -> Result<Vec<Decrease>> {
-    let (d, a) = (agent.obs_dim as usize, agent.act_dim as usize);
+    let (d, a) = (policy.spec().obs_dim, policy.spec().act_dim);
     let mut out = Vec::with_capacity(states.len());
     for (bi, batch) in states.chunks(SUCC_STATES).enumerate() {
         let base = bi * SUCC_STATES;
@@ -280,7 +288,7 @@ pub fn decrease(
         let noise: Vec<f32> = (0..batch.len())
             .flat_map(|i| normals(keys[base + i], m * a))
             .collect();
-        let acts = policy_actions(agent, &obs, Some(&noise))?;
+        let acts = policy_actions(policy, &obs, Some(&noise))?;
         let chunk = batch.len().div_ceil(rayon::current_num_threads().max(1));
         let succ: Vec<(Vec<f32>, Vec<bool>)> = batch
             .par_chunks(chunk)
@@ -308,7 +316,7 @@ pub fn decrease(
             next.extend(o);
             term.extend(t);
         }
-        let z = zf.eval(agent, &next)?;
+        let z = zf.eval(policy, &next)?;
         for i in 0..batch.len() {
             let zs = zeta.mean[base + i];
             let successors: Vec<Successor> = (0..m)
@@ -417,7 +425,7 @@ impl Rollout {
 /// so a rollout run alone is the same rollout.
 #[allow(clippy::too_many_arguments)]
 pub fn rollouts(
-    agent: &Agent,
+    policy: &dyn PolicyCritic,
     kind: EnvKind,
     data: &D4rlArrays,
     starts: &[(usize, usize)],
@@ -430,7 +438,7 @@ pub fn rollouts(
 ) -> Result<Vec<Rollout>> {
     let (qp, qv) = sim_arrays(data, "the dataset")?;
     let (nq, nv) = (qp.0, qv.0);
-    let (d, a) = (agent.obs_dim as usize, agent.act_dim as usize);
+    let (d, a) = (policy.spec().obs_dim, policy.spec().act_dim);
     let (scale, interval) = perturbation.unwrap_or((0.0, usize::MAX));
     let mut envs = Vec::with_capacity(starts.len());
     let mut recs = Vec::with_capacity(starts.len());
@@ -466,7 +474,7 @@ pub fn rollouts(
             .iter()
             .flat_map(|&i| obs[i].iter().map(|&x| x as f32))
             .collect();
-        let z = zf.eval(agent, &flat)?;
+        let z = zf.eval(policy, &flat)?;
         for (j, &i) in live.iter().enumerate() {
             let r = &mut recs[i];
             r.zeta.push(z.mean[j]);
@@ -506,7 +514,7 @@ pub fn rollouts(
                     .collect(),
             ),
         };
-        let acts = policy_actions(agent, &flat, noise.as_deref())?;
+        let acts = policy_actions(policy, &flat, noise.as_deref())?;
         let mut live_envs: Vec<(usize, &mut Perturbed)> = envs
             .iter_mut()
             .enumerate()

@@ -52,7 +52,9 @@ pub use report::markdown;
 
 pub use crate::certificate::claims::ClaimId;
 use crate::data::D4rlArrays;
-use crate::deep::agent::{Agent, step_seed};
+use crate::deep::agent::step_seed;
+use crate::deep::checkpoint::Origin;
+use crate::deep::policy::PolicyCritic;
 use crate::error::{Error, Result};
 use crate::sim::{Env, Kind as EnvKind, MAX_EPISODE_STEPS, Perturbed};
 use crate::stats::{self, Interval};
@@ -83,25 +85,40 @@ pub const CLAIM_IDS: [ClaimId; 10] = [
 ];
 
 /// What the certificate was computed from.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Default, Serialize)]
 pub struct Source {
+    /// The policy file's path.
     pub checkpoint: String,
-    /// SHA-256 of the checkpoint file's bytes.
+    /// Its format: `luc-agent/1` or `luc-policy-critic/1`.
+    pub checkpoint_format: String,
+    /// SHA-256 of the policy file's bytes.
     pub checkpoint_sha256: String,
-    pub algo: String,
+    /// A `luc-policy-critic/1` file's `source`: what it was converted from.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub converted_from: Option<String>,
     pub env: String,
-    pub task: String,
-    pub preset: String,
-    pub train_seed: u64,
-    pub updates: u64,
     pub num_qs: i64,
+    /// The training run, for a `luc-agent/1` checkpoint; its fields sit at this level of the JSON.
+    #[serde(flatten)]
+    pub training: Option<Training>,
     pub dataset: String,
     pub dataset_rows: usize,
     /// SHA-256 of every array the certificate reads ([`provenance::dataset_sha256`]).
     pub dataset_sha256: IndexMap<String, String>,
     /// The training fingerprint of [`crate::deep::checkpoint::fingerprint`] (FNV-1a over the five
-    /// arrays training reads), compared with the one the checkpoint recorded.
+    /// arrays training reads), compared with the one a `luc-agent/1` checkpoint recorded.
     pub dataset_fingerprint: String,
+}
+
+/// What a `luc-agent/1` checkpoint records of its training run.
+#[derive(Clone, Debug, Serialize)]
+pub struct Training {
+    pub algo: String,
+    pub task: String,
+    pub preset: String,
+    pub train_seed: u64,
+    pub updates: u64,
+    /// Whether the dataset certified on is the one the run learnt from (same fingerprint).
     pub trained_on_this_dataset: bool,
 }
 
@@ -152,7 +169,7 @@ fn quantile(v: &[f64], q: f64) -> f64 {
 
 /// The inputs every phase of a certificate shares.
 struct Ctx<'a> {
-    agent: &'a Agent,
+    policy: &'a dyn PolicyCritic,
     kind: EnvKind,
     data: &'a D4rlArrays,
     s: &'a Settings,
@@ -193,7 +210,7 @@ impl Ctx<'_> {
                 let rows: Vec<usize> = (0..s.calibration)
                     .map(|i| row_of(s.seed, CALIB, i, n))
                     .collect();
-                let z = zf.eval(self.agent, &self.rows_obs(&rows))?;
+                let z = zf.eval(self.policy, &self.rows_obs(&rows))?;
                 let c = quantile(&z.mean, q);
                 (
                     c,
@@ -215,7 +232,7 @@ impl Ctx<'_> {
         let rows: Vec<usize> = (0..self.s.states)
             .map(|i| row_of(self.s.seed, ROWS, i, n))
             .collect();
-        let z = zf.eval(self.agent, &self.rows_obs(&rows))?;
+        let z = zf.eval(self.policy, &self.rows_obs(&rows))?;
         Ok((rows, z))
     }
 
@@ -246,7 +263,7 @@ impl Ctx<'_> {
     ) -> Result<Vec<Rollout>> {
         let stream = if perturbation.is_some() { 1 } else { 0 };
         rollouts(
-            self.agent,
+            self.policy,
             self.kind,
             self.data,
             starts,
@@ -263,7 +280,7 @@ impl Ctx<'_> {
     /// non-final steps (drawn without replacement from (seed, rollout), all when fewer), each
     /// checked as Def. 3 (2) with actions seeded from (seed, rollout, step).
     fn closed_loop(&self, zf: &ZetaFn, rs: &[Rollout]) -> Result<Vec<Vec<(usize, Decrease)>>> {
-        let (s, d) = (self.s, self.agent.obs_dim as usize);
+        let (s, d) = (self.s, self.policy.spec().obs_dim);
         let mut picked: Vec<(usize, usize)> = Vec::new();
         for (j, r) in rs.iter().enumerate() {
             let steps = r.zeta.len().saturating_sub(1);
@@ -293,13 +310,13 @@ impl Ctx<'_> {
             })
             .collect();
         let obs: Vec<f32> = states.iter().flat_map(|x| x.obs.iter().copied()).collect();
-        let z = zf.eval(self.agent, &obs)?;
+        let z = zf.eval(self.policy, &obs)?;
         let keys: Vec<u64> = picked
             .iter()
             .map(|&(j, t)| step_seed(key(s.seed, CLOSED_ACTS, rs[j].index as u64), t as u64))
             .collect();
         let dec = decrease(
-            self.agent,
+            self.policy,
             self.kind,
             zf,
             &states,
@@ -317,21 +334,23 @@ impl Ctx<'_> {
 }
 
 /// Checks the agent and the dataset against each other; the environment kind.
-fn preflight(agent: &Agent, data: &D4rlArrays, file: &str, s: &Settings) -> Result<EnvKind> {
+fn preflight(
+    policy: &dyn PolicyCritic,
+    data: &D4rlArrays,
+    file: &str,
+    s: &Settings,
+) -> Result<EnvKind> {
     s.validate()?;
-    if agent.cfg.num_qs < 2 {
+    let spec = policy.spec();
+    if spec.num_qs < 2 {
         return Err(Error::Usage(format!(
             "the checkpoint's critic has {} member(s): ζ, the ensemble's spread, needs at least 2",
-            agent.cfg.num_qs
+            spec.num_qs
         )));
     }
-    let kind = EnvKind::parse(&agent.cfg.env).ok_or_else(|| {
-        Error::Usage(format!(
-            "the checkpoint's env `{}` is unknown",
-            agent.cfg.env
-        ))
-    })?;
-    data.validate(file, crate::data::dims(&agent.cfg.env))?;
+    let kind = EnvKind::parse(&spec.env)
+        .ok_or_else(|| Error::Usage(format!("the checkpoint's env `{}` is unknown", spec.env)))?;
+    data.validate(file, crate::data::dims(&spec.env))?;
     sim_arrays(data, file)?;
     if data.is_empty() {
         return Err(Error::invalid(file, "observations", "no rows"));
@@ -364,20 +383,20 @@ fn check_rows_restore(ctx: &Ctx, rows: &[usize], file: &str) -> Result<f64> {
     Ok(worst)
 }
 
-/// Certifies `agent` (trained or not on `data`) against the claims of the module doc. With
+/// Certifies `policy` (trained or not on `data`) against the claims of the module doc. With
 /// `--zeta-seeds R` > 1 the certificate is computed once per set of ζ's Monte Carlo actions and
 /// each claim keeps the entry of its worst verdict.
 pub fn certify(
-    agent: &Agent,
+    policy: &dyn PolicyCritic,
     source: Source,
     data: &D4rlArrays,
     file: &str,
     s: &Settings,
     timed: bool,
 ) -> Result<DeepCertificate> {
-    let kind = preflight(agent, data, file, s)?;
+    let kind = preflight(policy, data, file, s)?;
     let ctx = Ctx {
-        agent,
+        policy,
         kind,
         data,
         s,
@@ -492,9 +511,9 @@ fn certify_once(
     zeta_set: usize,
     times: &mut IndexMap<String, f64>,
 ) -> Result<DeepCertificate> {
-    let (agent, s) = (ctx.agent, ctx.s);
+    let (policy, s) = (ctx.policy, ctx.s);
     let kappa = s.se_multiple;
-    let gamma = agent.cfg.gamma;
+    let gamma = policy.spec().gamma;
     let mut clock = std::time::Instant::now();
     let tag = |name: &str| {
         if zeta_set == 0 {
@@ -507,7 +526,7 @@ fn certify_once(
         times.insert(tag(name), clock.elapsed().as_secs_f64());
         clock = std::time::Instant::now();
     };
-    let zf = ZetaFn::new(agent, s.zeta_samples, key(s.seed, ZETA, zeta_set as u64));
+    let zf = ZetaFn::new(policy, s.zeta_samples, key(s.seed, ZETA, zeta_set as u64));
     let (c, threshold) = ctx.threshold(&zf)?;
     lap("threshold", times);
 
@@ -518,7 +537,7 @@ fn certify_once(
     let restore_error = check_rows_restore(ctx, &rows, file)?;
     let states: Vec<SimState> = rows.iter().map(|&r| ctx.sim_state(r)).collect();
     let keys: Vec<u64> = rows.iter().map(|&r| key(s.seed, ACTS, r as u64)).collect();
-    let dec = decrease(agent, ctx.kind, &zf, &states, &z, &keys, s.actions, kappa)?;
+    let dec = decrease(policy, ctx.kind, &zf, &states, &z, &keys, s.actions, kappa)?;
     lap("def3_successors", times);
     let sample = StateSample {
         s,
@@ -573,22 +592,8 @@ fn certify_once(
     let outcomes = rs.iter().map(|r| r.outcome(c, kappa)).collect();
     Ok(DeepCertificate {
         format: FORMAT,
-        source: Source {
-            checkpoint: String::new(),
-            checkpoint_sha256: String::new(),
-            algo: String::new(),
-            env: String::new(),
-            task: String::new(),
-            preset: String::new(),
-            train_seed: 0,
-            updates: 0,
-            num_qs: 0,
-            dataset: String::new(),
-            dataset_rows: 0,
-            dataset_sha256: IndexMap::new(),
-            dataset_fingerprint: String::new(),
-            trained_on_this_dataset: false,
-        },
+        // Filled in by `certify`, which knows the file.
+        source: Source::default(),
         environment: None,
         settings: s.clone(),
         threshold,
@@ -646,13 +651,13 @@ pub fn parse_witness(arg: &str) -> Result<(Witness, usize)> {
 /// report lists it (the same bits: every draw is seeded from its index, every network pass has
 /// one shape).
 pub fn replay(
-    agent: &Agent,
+    policy: &dyn PolicyCritic,
     data: &D4rlArrays,
     file: &str,
     s: &Settings,
     (w, zeta_set): (Witness, usize),
 ) -> Result<Value> {
-    let kind = preflight(agent, data, file, s)?;
+    let kind = preflight(policy, data, file, s)?;
     if zeta_set >= s.zeta_seeds {
         return Err(Error::Usage(format!(
             "--replay …@{zeta_set}: the certificate has {} set(s) of ζ's Monte Carlo actions (--zeta-seeds)",
@@ -660,12 +665,12 @@ pub fn replay(
         )));
     }
     let ctx = Ctx {
-        agent,
+        policy,
         kind,
         data,
         s,
     };
-    let zf = ZetaFn::new(agent, s.zeta_samples, key(s.seed, ZETA, zeta_set as u64));
+    let zf = ZetaFn::new(policy, s.zeta_samples, key(s.seed, ZETA, zeta_set as u64));
     let (c, _) = ctx.threshold(&zf)?;
     match w {
         Witness::Row(r) => {
@@ -676,9 +681,9 @@ pub fn replay(
                 )));
             }
             let st = ctx.sim_state(r);
-            let z = zf.eval(agent, &st.obs)?;
+            let z = zf.eval(policy, &st.obs)?;
             let dec = decrease(
-                agent,
+                policy,
                 kind,
                 &zf,
                 std::slice::from_ref(&st),
@@ -740,63 +745,80 @@ pub fn replay(
     }
 }
 
-/// A checkpoint read once: the agent and its header, and the SHA-256 of the very bytes loaded.
+/// A policy file read once: the policy, where it came from, and the SHA-256 of the very bytes
+/// loaded.
 pub struct Checkpoint {
     /// The path as given, naming the file in errors and in [`Source`].
     pub path: String,
     pub sha256: String,
-    pub agent: Agent,
-    pub meta: crate::deep::checkpoint::CheckpointMeta,
+    /// The header's `format`: `luc-agent/1` or `luc-policy-critic/1`.
+    pub format: String,
+    pub policy: Box<dyn PolicyCritic>,
+    pub origin: Origin,
+    /// The layout's `source`, what it was converted from (`None` for a `luc-agent/1`).
+    pub converted_from: Option<String>,
 }
 
 impl Checkpoint {
-    /// Reads and loads `path` onto `device`.
+    /// Reads and loads `path` onto `device`: a `luc-agent/1` checkpoint or a
+    /// `luc-policy-critic/1` file, told apart by the format in the header entry `luc`.
     pub fn read(path: &std::path::Path, device: Device) -> Result<Checkpoint> {
         let name = path.display().to_string();
         let bytes = crate::io::read_bounded(path)?;
-        let (agent, meta) = crate::deep::checkpoint::load_checkpoint_bytes(&bytes, &name, device)?;
+        let sha256 = provenance::sha256_hex(&bytes);
+        let p = crate::deep::checkpoint::load_bytes(&bytes, &name, device)?;
         Ok(Checkpoint {
-            sha256: provenance::sha256_hex(&bytes),
+            sha256,
             path: name,
-            agent,
-            meta,
+            format: p.format,
+            policy: p.policy,
+            origin: p.origin,
+            converted_from: p.converted_from,
         })
     }
 
-    /// The environment the agent was trained on.
+    /// The environment the policy acts in.
     pub fn env_kind(&self) -> Result<EnvKind> {
-        EnvKind::parse(&self.meta.config.env).ok_or_else(|| {
-            Error::Unsupported(format!(
-                "{}: env `{}` unknown",
-                self.path, self.meta.config.env
-            ))
-        })
+        let env = &self.policy.spec().env;
+        EnvKind::parse(env)
+            .ok_or_else(|| Error::Unsupported(format!("{}: env `{env}` unknown", self.path)))
     }
 
-    /// What a certificate of this checkpoint on `data` (read from `file`) was computed from.
+    /// What a certificate of this policy on `data` (read from `file`) was computed from.
     pub fn source(&self, data: &D4rlArrays, file: &str) -> Source {
-        let c = &self.meta.config;
+        let spec = self.policy.spec();
         let fp = crate::deep::checkpoint::fingerprint(data);
+        let training = match &self.origin {
+            Origin::Agent(meta) => {
+                let c = &meta.config;
+                Some(Training {
+                    algo: c.algo.name().to_string(),
+                    task: c.task.clone(),
+                    preset: c.preset.clone(),
+                    train_seed: c.seed,
+                    updates: meta.step,
+                    trained_on_this_dataset: fp == meta.dataset.fingerprint,
+                })
+            }
+            Origin::Layout => None,
+        };
         Source {
             checkpoint: self.path.clone(),
+            checkpoint_format: self.format.clone(),
             checkpoint_sha256: self.sha256.clone(),
-            algo: c.algo.name().to_string(),
-            env: c.env.clone(),
-            task: c.task.clone(),
-            preset: c.preset.clone(),
-            train_seed: c.seed,
-            updates: self.meta.step,
-            num_qs: c.num_qs,
+            converted_from: self.converted_from.clone(),
+            env: spec.env.clone(),
+            num_qs: spec.num_qs as i64,
+            training,
             dataset: file.to_string(),
             dataset_rows: data.len(),
             dataset_sha256: provenance::dataset_sha256(data),
-            trained_on_this_dataset: fp == self.meta.dataset.fingerprint,
             dataset_fingerprint: fp,
         }
     }
 
-    /// The certificate of this checkpoint on `data` (read from `file`), with the environment it
-    /// ran in.
+    /// The certificate of this policy on `data` (read from `file`), with the environment it ran
+    /// in.
     pub fn certify(
         &self,
         data: &D4rlArrays,
@@ -805,7 +827,8 @@ impl Checkpoint {
         device: Device,
         timed: bool,
     ) -> Result<DeepCertificate> {
-        let mut cert = certify(&self.agent, self.source(data, file), data, file, s, timed)?;
+        let source = self.source(data, file);
+        let mut cert = certify(self.policy.as_ref(), source, data, file, s, timed)?;
         cert.environment = Some(provenance::Environment::current(device));
         Ok(cert)
     }
@@ -815,6 +838,7 @@ impl Checkpoint {
 mod tests {
     use super::*;
     use crate::data::collect::{DatasetKind, collect};
+    use crate::deep::agent::Agent;
     use crate::deep::config::{Algo, Config};
 
     fn agent() -> Agent {
@@ -848,19 +872,23 @@ mod tests {
     fn source() -> Source {
         Source {
             checkpoint: "mem".into(),
+            checkpoint_format: "luc-agent/1".into(),
             checkpoint_sha256: "0".into(),
-            algo: "rorl".into(),
+            converted_from: None,
             env: "hopper".into(),
-            task: "random".into(),
-            preset: "cpu-small".into(),
-            train_seed: 3,
-            updates: 0,
             num_qs: 4,
+            training: Some(Training {
+                algo: "rorl".into(),
+                task: "random".into(),
+                preset: "cpu-small".into(),
+                train_seed: 3,
+                updates: 0,
+                trained_on_this_dataset: false,
+            }),
             dataset: "mem".into(),
             dataset_rows: 400,
             dataset_sha256: IndexMap::new(),
             dataset_fingerprint: "0".into(),
-            trained_on_this_dataset: false,
         }
     }
 

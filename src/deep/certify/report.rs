@@ -87,28 +87,31 @@ pub fn markdown(cert: &DeepCertificate) -> String {
     let src = &cert.source;
     let st = &cert.settings;
     let mut o = String::new();
-    let _ = writeln!(
-        o,
-        "# Statistical certificate — {} on {}-{} ({}, {} updates)\n",
-        src.algo, src.env, src.task, src.preset, src.updates
-    );
+    let title = match &src.training {
+        Some(t) => format!(
+            "{} on {}-{} ({}, {} updates)",
+            t.algo, src.env, t.task, t.preset, t.updates
+        ),
+        None => format!("a {} policy on {}", src.checkpoint_format, src.env),
+    };
+    let _ = writeln!(o, "# Statistical certificate — {title}\n");
     let _ = writeln!(
         o,
         "A sampled certificate, not a proof: each claim is estimated on sampled dataset states and simulator rollouts, with its error probability.\n"
     );
+    let trained_on = match &src.training {
+        Some(t) if t.trained_on_this_dataset => ", the training set",
+        Some(_) => ", not the training set",
+        None => ", training set not recorded",
+    };
     let _ = writeln!(
         o,
-        "checkpoint `{}` (SHA-256 {}), dataset `{}` ({} rows{}; SHA-256 of every array read in report.json).\n",
-        src.checkpoint,
-        src.checkpoint_sha256,
-        src.dataset,
-        src.dataset_rows,
-        if src.trained_on_this_dataset {
-            ", the training set"
-        } else {
-            ", not the training set"
-        }
+        "checkpoint `{}` ({}, SHA-256 {}), dataset `{}` ({} rows{trained_on}; SHA-256 of every array read in report.json).\n",
+        src.checkpoint, src.checkpoint_format, src.checkpoint_sha256, src.dataset, src.dataset_rows,
     );
+    if let Some(from) = &src.converted_from {
+        let _ = writeln!(o, "Converted from: {from}\n");
+    }
     if let Some(e) = &cert.environment {
         let _ = writeln!(
             o,

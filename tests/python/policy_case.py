@@ -1,0 +1,264 @@
+#!/usr/bin/env python3
+"""Makes one test case of ``luc-policy-critic/1`` for luc's Rust tests.
+
+    policy_case.py KIND OUTDIR --env Hopper-v4 --seed S [--num-qs K] [--hidden 256,256,256]
+
+KIND is ``corl`` or ``modules``. The script
+
+1. builds a random source model seeded with S: for ``corl``, classes that mirror CORL's
+   (github.com/tinkoff-ai/CORL, ``algorithms/offline/sac_n.py``) ``Actor`` and
+   ``VectorizedCritic``, saved as CORL's ``trainer.state_dict()`` (with the target critic,
+   ``log_alpha`` and the optimisers' state, which the converter must ignore) to
+   ``OUTDIR/source.pt``; for ``modules``, ``nn.Sequential``/``nn.Linear`` modules with a
+   non-trivial observation normalisation (``obs_norm_eps`` 1e-3, not the default) and a
+   ``log_std`` head wide enough to reach both clamps, saved as whole modules to
+   ``OUTDIR/source.pt``;
+2. converts it with the command line of ``scripts/export_policy.py`` to
+   ``OUTDIR/policy.safetensors``;
+3. writes ``OUTDIR/expected.json``, computed from the SOURCE model in float32:
+   ``obs`` (100 x obs_dim, N(0, 1)), ``eps`` (16 x act_dim, N(0, 1)), ``det_actions``
+   (tanh(mean(obs_i)) * max_action), ``q`` (K x 100, Q_j(obs_i, det_actions_i)) and ``zeta_pi``:
+   zeta_pi[i] = mean over k of the unbiased std over the K members of
+   Q_j(obs_i, tanh(mean(obs_i) + exp(log_std(obs_i)) * eps_k) * max_action).
+
+The default hidden sizes (256, 256, 256) have square layers, which a shape check cannot orient;
+``--hidden`` picks others for quick tests. Exit status 0, or the converter's on its failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import torch
+from torch import nn
+
+REPO = Path(__file__).resolve().parents[2]
+EXPORTER = REPO / "scripts" / "export_policy.py"
+ENVS = {"Hopper-v4": (11, 3), "HalfCheetah-v4": (17, 6), "Walker2d-v4": (17, 6)}
+GAMMA = 0.99
+N_OBS, N_EPS = 100, 16
+#: The critics' last layer is scaled so that the members' Q values differ by O(0.1–1) (CORL's
+#: VectorizedLinear initialises with fan_in = out, so its output layer is wide already), and the
+#: mean head so that the actions spread over about ±0.5.
+Q_SCALE = {"corl": 1.0, "modules": 8.0}
+MEAN_SCALE = 5.0
+#: The `modules` case's normalisation epsilon: not the default, so a reader must take it from
+#: the header.
+MODULES_EPS = 1e-3
+
+
+# ----------------------------------------------------------------------------------------------
+# CORL's classes (sac_n.py / edac.py), with PyTorch's default initialisation instead of EDAC's
+# (whose tiny output layers would give nearly equal critics).
+# ----------------------------------------------------------------------------------------------
+
+
+class VectorizedLinear(nn.Module):
+    def __init__(self, in_features: int, out_features: int, ensemble_size: int):
+        super().__init__()
+        self.weight = nn.Parameter(torch.empty(ensemble_size, in_features, out_features))
+        self.bias = nn.Parameter(torch.empty(ensemble_size, 1, out_features))
+        for layer in range(ensemble_size):
+            nn.init.kaiming_uniform_(self.weight[layer], a=math.sqrt(5))
+        fan_in, _ = nn.init._calculate_fan_in_and_fan_out(self.weight[0])
+        bound = 1 / math.sqrt(fan_in) if fan_in > 0 else 0
+        nn.init.uniform_(self.bias, -bound, bound)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        # x [N, B, in] @ weight [N, in, out] + bias [N, 1, out]
+        return x @ self.weight + self.bias
+
+
+class Actor(nn.Module):
+    def __init__(self, state_dim: int, action_dim: int, hidden: list[int], max_action: float = 1.0):
+        super().__init__()
+        layers: list[nn.Module] = []
+        inp = state_dim
+        for h in hidden:
+            layers += [nn.Linear(inp, h), nn.ReLU()]
+            inp = h
+        self.trunk = nn.Sequential(*layers)
+        self.mu = nn.Linear(inp, action_dim)
+        self.log_sigma = nn.Linear(inp, action_dim)
+        self.max_action = max_action
+
+    def dist(self, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(mu, log_sigma clipped to [-5, 2]), as in CORL's Actor.forward."""
+        hidden = self.trunk(state)
+        return self.mu(hidden), torch.clip(self.log_sigma(hidden), -5, 2)
+
+
+class VectorizedCritic(nn.Module):
+    def __init__(self, state_dim: int, action_dim: int, hidden: list[int], num_critics: int):
+        super().__init__()
+        layers: list[nn.Module] = []
+        inp = state_dim + action_dim
+        for h in hidden:
+            layers += [VectorizedLinear(inp, h, num_critics), nn.ReLU()]
+            inp = h
+        layers.append(VectorizedLinear(inp, 1, num_critics))
+        self.critic = nn.Sequential(*layers)
+        self.num_critics = num_critics
+
+    def forward(self, state: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        state_action = torch.cat([state, action], dim=-1)
+        state_action = state_action.unsqueeze(0).repeat_interleave(self.num_critics, dim=0)
+        return self.critic(state_action).squeeze(-1)  # [N, B]
+
+
+def corl_case(obs_dim: int, act_dim: int, hidden: list[int], k: int, path: Path):
+    """A random CORL model, saved as trainer.state_dict(); returns (dist, q, max_action)."""
+    actor = Actor(obs_dim, act_dim, hidden)
+    critic = VectorizedCritic(obs_dim, act_dim, hidden, k)
+    with torch.no_grad():
+        critic.critic[-1].weight.mul_(Q_SCALE["corl"])
+        critic.critic[-1].bias.mul_(Q_SCALE["corl"])
+        actor.mu.weight.mul_(MEAN_SCALE)
+    target = copy.deepcopy(critic)
+    with torch.no_grad():
+        for p in target.parameters():
+            p.add_(0.01 * torch.randn_like(p))
+    log_alpha = torch.zeros(1, requires_grad=True)
+    optims = {
+        "actor_optim": torch.optim.Adam(actor.parameters(), lr=3e-4),
+        "critic_optim": torch.optim.Adam(critic.parameters(), lr=3e-4),
+        "alpha_optim": torch.optim.Adam([log_alpha], lr=3e-4),
+    }
+    # One step on zero gradients: the optimisers' state has its moments, the weights stay.
+    for opt in optims.values():
+        for group in opt.param_groups:
+            for p in group["params"]:
+                p.grad = torch.zeros_like(p)
+        opt.step()
+        opt.zero_grad(set_to_none=True)
+    torch.save(
+        {
+            "actor": actor.state_dict(),
+            "critic": critic.state_dict(),
+            "target_critic": target.state_dict(),
+            "log_alpha": log_alpha.item(),
+            **{name: opt.state_dict() for name, opt in optims.items()},
+        },
+        path,
+    )
+    return actor.dist, critic, actor.max_action
+
+
+def modules_case(obs_dim: int, act_dim: int, hidden: list[int], k: int, path: Path):
+    """Random nn.Sequential/nn.Linear modules with a normalisation, saved whole."""
+
+    def mlp(inp: int, out: int | None) -> nn.Sequential:
+        layers: list[nn.Module] = []
+        for h in hidden:
+            layers += [nn.Linear(inp, h), nn.ReLU()]
+            inp = h
+        if out is not None:
+            layers.append(nn.Linear(inp, out))
+        return nn.Sequential(*layers)
+
+    trunk = mlp(obs_dim, None)
+    mean = nn.Linear(hidden[-1], act_dim)
+    log_std = nn.Linear(hidden[-1], act_dim)
+    critics = [mlp(obs_dim + act_dim, 1) for _ in range(k)]
+    with torch.no_grad():
+        # nn.Linear's init bound is 1/sqrt(in): the same spread whatever the last width.
+        scale = Q_SCALE["modules"] * math.sqrt(hidden[-1] / 256)
+        for c in critics:
+            c[-1].weight.mul_(scale)
+            c[-1].bias.mul_(scale)
+        mean.weight.mul_(MEAN_SCALE)
+        # log_std spread wide: both clamps, at -5 and 2, are reached on some rows.
+        log_std.weight.mul_(40.0)
+        log_std.bias.fill_(-4.0)
+    obs_mean = torch.randn(obs_dim) * 0.5
+    obs_std = torch.rand(obs_dim) * 1.5 + 0.5
+    torch.save(
+        {
+            "actor_trunk": trunk,
+            "mean": mean,
+            "log_std": log_std,
+            "critics": critics,
+            "obs_mean": obs_mean,
+            "obs_std": obs_std,
+            "obs_norm_eps": MODULES_EPS,
+            "log_std_min": -5.0,
+            "log_std_max": 2.0,
+            "max_action": 1.0,
+        },
+        path,
+    )
+
+    def norm(obs: torch.Tensor) -> torch.Tensor:
+        return (obs - obs_mean) / (obs_std + MODULES_EPS)
+
+    def dist(obs: torch.Tensor):
+        h = trunk(norm(obs))
+        return mean(h), log_std(h).clamp(-5.0, 2.0)
+
+    def q(obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+        x = torch.cat([norm(obs), act], dim=-1)
+        return torch.stack([c(x).squeeze(-1) for c in critics])
+
+    return dist, q, 1.0
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("kind", choices=["corl", "modules"])
+    p.add_argument("outdir", type=Path)
+    p.add_argument("--env", required=True, choices=list(ENVS))
+    p.add_argument("--seed", required=True, type=int)
+    p.add_argument("--num-qs", type=int, default=10)
+    p.add_argument("--hidden", default="256,256,256", help="comma-separated widths (default 256,256,256)")
+    args = p.parse_args()
+    hidden = [int(h) for h in args.hidden.split(",") if h.strip()]
+    if not hidden or min(hidden) < 1 or args.num_qs < 2:
+        p.error("--hidden needs positive widths and --num-qs at least 2")
+    obs_dim, act_dim = ENVS[args.env]
+    out = args.outdir
+    out.mkdir(parents=True, exist_ok=True)
+    source, policy = out / "source.pt", out / "policy.safetensors"
+
+    torch.manual_seed(args.seed)
+    make = corl_case if args.kind == "corl" else modules_case
+    dist, q, max_action = make(obs_dim, act_dim, hidden, args.num_qs, source)
+
+    cmd = [sys.executable, str(EXPORTER), args.kind, str(source), "--env", args.env, "--gamma", str(GAMMA), "-o", str(policy)]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        sys.stderr.write(f"policy_case.py: {' '.join(cmd)} failed with status {r.returncode}:\n{r.stderr}")
+        return r.returncode
+
+    g = torch.Generator().manual_seed(args.seed + 1)
+    obs = torch.randn(N_OBS, obs_dim, generator=g, dtype=torch.float32)
+    eps = torch.randn(N_EPS, act_dim, generator=g, dtype=torch.float32)
+    with torch.no_grad():
+        mean, log_std = dist(obs)  # [100, A]
+        det = torch.tanh(mean) * max_action
+        q_det = q(obs, det)  # [K, 100]
+        # Sampled actions: [100, 16, A] -> Q [K, 100 * 16] -> unbiased std over K -> mean over k.
+        z = mean[:, None, :] + torch.exp(log_std)[:, None, :] * eps[None, :, :]
+        acts = (torch.tanh(z) * max_action).reshape(N_OBS * N_EPS, act_dim)
+        q_s = q(obs.repeat_interleave(N_EPS, dim=0), acts).reshape(args.num_qs, N_OBS, N_EPS)
+        zeta = q_s.std(dim=0, unbiased=True).mean(dim=1)  # [100]
+    expected = {
+        "obs": obs.tolist(),
+        "eps": eps.tolist(),
+        "zeta_pi": zeta.tolist(),
+        "det_actions": det.tolist(),
+        "q": q_det.tolist(),
+    }
+    tmp = out / "expected.json.tmp"
+    tmp.write_text(json.dumps(expected) + "\n")
+    tmp.replace(out / "expected.json")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
