@@ -2,8 +2,9 @@
 //! (`docs/formats.md`): `scripts/export_policy.py` converts a model built in Python with random
 //! weights (CORL's SAC-N/EDAC classes, plain PyTorch modules) and luc must reproduce the source
 //! model's ζ(s,π) to 1e-5 and its deterministic actions to 1e-6 (`tests/python/policy_case.py`
-//! computes them in PyTorch); a converted `luc-agent/1` certifies as the original does; and
-//! every malformed file is an error that names the tensor or the field.
+//! computes them in PyTorch); a converted `luc-agent/1` certifies as the original does; a
+//! TorchScript module under luc's contract gives PyTorch's values too; and every malformed file
+//! is an error that names the tensor, field or method.
 //!
 //! Python is `$LUC_PYTHON` or `.native/venv/bin/python` with the torch and safetensors that
 //! `scripts/native.sh torch` installs (the `deep` feature needs that torch's libtorch anyway).
@@ -78,18 +79,30 @@ fn rel(a: &[f64], b: &[f64]) -> f64 {
 
 /// One converted case: the file and what the source model computed.
 fn case(kind: &str, env: &str, seed: u64, dir: &Path) -> (PathBuf, Expected) {
-    run_python(&[
+    case_with(kind, env, seed, dir, &[])
+}
+
+fn case_with(kind: &str, env: &str, seed: u64, dir: &Path, extra: &[&str]) -> (PathBuf, Expected) {
+    let seed = seed.to_string();
+    let mut args = vec![
         "tests/python/policy_case.py",
         kind,
         dir.to_str().unwrap(),
         "--env",
         env,
         "--seed",
-        &seed.to_string(),
-    ]);
+        &seed,
+    ];
+    args.extend_from_slice(extra);
+    run_python(&args);
+    let file = if kind == "torchscript" {
+        dir.join("policy.pt")
+    } else {
+        dir.join("policy.safetensors")
+    };
     let expected: Expected =
         serde_json::from_str(&std::fs::read_to_string(dir.join("expected.json")).unwrap()).unwrap();
-    (dir.join("policy.safetensors"), expected)
+    (file, expected)
 }
 
 /// luc's ζ(s,π) with the case's noise vectors, its deterministic actions and its Q values,
@@ -317,4 +330,61 @@ fn a_converted_luc_agent_certifies_as_the_original() {
             "returns {x} vs {y}"
         );
     }
+}
+
+/// A TorchScript module under the contract (`scripts/luc_torchscript.py`'s template around
+/// plain PyTorch networks): the same ζ and actions as PyTorch's, a certificate, and an error
+/// naming the method for a module that breaks the contract.
+#[test]
+fn torchscript_modules_under_the_contract_certify_and_broken_ones_are_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let (file, expected) = case("torchscript", "Hopper-v4", 5, dir.path());
+    let ck = Checkpoint::read(&file, Device::Cpu).unwrap();
+    assert_eq!(ck.format, "TorchScript");
+    assert_eq!(ck.policy.spec().num_qs, 10);
+    compare(ck.policy.as_ref(), &expected, "torchscript");
+    let o = luc(&[
+        "certify",
+        file.to_str().unwrap(),
+        "--dataset",
+        "fixtures/deep/tiny-hopper-random.hdf5",
+        "--states",
+        "50",
+        "--calibration",
+        "30",
+        "--actions",
+        "2",
+        "--zeta-samples",
+        "4",
+        "--rollouts",
+        "2",
+        "--horizon",
+        "10",
+        "--dynamics-rows",
+        "10",
+        "--format",
+        "json",
+    ]);
+    assert!(matches!(o.status.code(), Some(0 | 1)), "{}", text(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["source"]["checkpoint_format"], "TorchScript");
+    for (broken, needle) in [
+        ("missing-method", "q_all()"),
+        ("wrong-shape", "expected [K, 4]"),
+        ("nan", "NaN"),
+    ] {
+        let sub = dir.path().join(broken);
+        let small = ["--hidden", "8", "--num-qs", "2", "--break", broken];
+        let (file, _) = case_with("torchscript", "Hopper-v4", 5, &sub, &small);
+        let o = luc(&["eval", file.to_str().unwrap(), "--episodes", "1"]);
+        assert_eq!(o.status.code(), Some(2), "{broken}: {}", text(&o));
+        let msg = String::from_utf8_lossy(&o.stderr);
+        assert!(msg.contains(needle), "{broken}: {msg}");
+    }
+    // Not a TorchScript archive at all, though it starts as a zip file does.
+    let fake = dir.path().join("fake.pt");
+    std::fs::write(&fake, b"PK\x03\x04 not really").unwrap();
+    let o = luc(&["eval", fake.to_str().unwrap(), "--episodes", "1"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("TorchScript"));
 }

@@ -17,8 +17,8 @@ enum BenchCommand {
     /// Table 2 (App. B.3): each checkpoint without perturbation and under its environment's
     /// Table 5 state perturbations; one row per level, one column per agent.
     Ood {
-        /// Checkpoints (`luc-agent/1` or `luc-policy-critic/1`), as PATH or NAME=PATH (default name:
-        /// ALGO-sSEED, or the file stem of a `luc-policy-critic/1`).
+        /// Policies (`luc-agent/1`, `luc-policy-critic/1` or TorchScript), as PATH or NAME=PATH
+        /// (default name: ALGO-sSEED, or the file stem of another policy).
         #[arg(required = true)]
         checkpoints: Vec<String>,
         /// Table 5 levels, 0 meaning none.
@@ -123,7 +123,7 @@ pub fn run(a: Args) -> Outcome {
             let ck = Checkpoint::read(Path::new(path), dev)?;
             let label = label.unwrap_or_else(|| match &ck.origin {
                 Origin::Agent(meta) => format!("{}-s{}", meta.config.algo.name(), meta.config.seed),
-                Origin::Layout => Path::new(path)
+                Origin::Layout | Origin::Script => Path::new(path)
                     .file_stem()
                     .map_or_else(|| path.to_string(), |s| s.to_string_lossy().into_owned()),
             });

@@ -14,9 +14,9 @@ use std::path::PathBuf;
 #[derive(clap::Args)]
 #[cfg_attr(not(all(feature = "sim", feature = "deep")), allow(dead_code))]
 pub struct Args {
-    /// The policy (not with --plan): a `luc-agent/1` checkpoint of `luc train`, or a
+    /// The policy (not with --plan): a `luc-agent/1` checkpoint of `luc train`, a
     /// `luc-policy-critic/1` file (a policy trained elsewhere, converted by
-    /// scripts/export_policy.py; docs/formats.md).
+    /// scripts/export_policy.py), or a TorchScript module under luc's contract (docs/formats.md).
     #[arg(required_unless_present_any = ["plan", "print_config"])]
     checkpoint: Option<PathBuf>,
     /// A D4RL-layout file with infos/qpos and infos/qvel (e.g. the training set).

@@ -3,8 +3,8 @@
 use super::{Format, Outcome, TorchArgs};
 use std::path::PathBuf;
 
-/// Evaluate a policy (needs `--features sim,deep`): a `luc-agent/1` checkpoint or a
-/// `luc-policy-critic/1` file; episode returns and D4RL normalised
+/// Evaluate a policy (needs `--features sim,deep`): a `luc-agent/1` checkpoint, a
+/// `luc-policy-critic/1` file or a TorchScript module; episode returns and D4RL normalised
 /// scores of the deterministic policy tanh(mean).
 #[derive(clap::Args)]
 #[cfg_attr(not(all(feature = "sim", feature = "deep")), allow(dead_code))]
@@ -52,7 +52,7 @@ pub fn run(a: Args) -> Outcome {
                     v["config"] = serde_json::to_value(&meta.config)?;
                     v["step"] = meta.step.into();
                 }
-                Origin::Layout => {
+                Origin::Layout | Origin::Script => {
                     v["env"] = ck.policy.spec().env.clone().into();
                     v["converted_from"] = ck.converted_from.clone().into();
                 }
@@ -80,7 +80,7 @@ pub fn run(a: Args) -> Outcome {
                         );
                     }
                 }
-                Origin::Layout => {
+                Origin::Layout | Origin::Script => {
                     println!(
                         "# {} — a {} policy on {}",
                         a.checkpoint.display(),

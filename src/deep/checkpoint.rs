@@ -234,6 +234,8 @@ pub enum Origin {
     Agent(Box<CheckpointMeta>),
     /// A `luc-policy-critic/1` file, converted from another framework or written by hand.
     Layout,
+    /// A TorchScript module under luc's contract.
+    Script,
 }
 
 /// A policy file's contents: the policy and where it came from.
@@ -248,12 +250,22 @@ pub struct Loaded {
 
 /// Reads a policy file's bytes (`file` names it in errors) onto `device`: a `luc-agent/1`
 /// checkpoint or a `luc-policy-critic/1` file, told apart by the format in the header entry
-/// `luc`.
+/// `luc`, or a TorchScript archive.
 pub fn load_bytes(bytes: &[u8], file: &str, device: Device) -> Result<Loaded> {
     /// The header's format tag, every other field ignored.
     #[derive(serde::Deserialize)]
     struct Tag {
         format: String,
+    }
+    // A TorchScript archive is a zip file; a safetensors file starts with its header's length.
+    if bytes.starts_with(b"PK\x03\x04") {
+        let p = super::policy::ScriptPolicy::from_bytes(bytes, file, device)?;
+        return Ok(Loaded {
+            format: "TorchScript".into(),
+            policy: Box::new(p),
+            origin: Origin::Script,
+            converted_from: None,
+        });
     }
     let (tag, _) = parse_tensors::<Tag>(bytes, file, None)?;
     let (policy, origin, converted_from): (Box<dyn PolicyCritic>, _, _) = match tag.format.as_str()

@@ -596,3 +596,231 @@ impl PolicyCritic for LayoutPolicy {
         self.std.as_ref().map(Tensor::shallow_clone)
     }
 }
+
+/// A TorchScript module under luc's contract (`docs/formats.md`, "A TorchScript policy"): the
+/// methods `pi_params(obs) -> (mean, log_std)`, `q_all(obs, act) -> [K, B]`, and `env()`,
+/// `gamma()`, `obs_dim()`, `act_dim()` for what the certificate needs to know. Methods rather
+/// than attributes: tch, the binding luc uses, calls a module's methods but cannot read its
+/// attributes. Every output is checked for its shape and for NaN or infinite values at every
+/// call; a module that breaks the contract is an error naming the method.
+pub struct ScriptPolicy {
+    module: tch::CModule,
+    spec: PolicySpec,
+    file: String,
+}
+
+impl std::fmt::Debug for ScriptPolicy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ScriptPolicy")
+            .field("file", &self.file)
+            .field("spec", &self.spec)
+            .finish()
+    }
+}
+
+/// The methods of the TorchScript contract.
+pub const SCRIPT_METHODS: [&str; 6] = ["pi_params", "q_all", "env", "gamma", "obs_dim", "act_dim"];
+
+impl ScriptPolicy {
+    /// Loads a TorchScript archive's bytes (`file` names it in errors) onto `device`, reads its
+    /// metadata methods and checks both networks' outputs on a batch of zeros.
+    pub fn from_bytes(bytes: &[u8], file: &str, device: Device) -> Result<ScriptPolicy> {
+        use tch::IValue;
+        let mut reader = std::io::Cursor::new(bytes);
+        let module = tch::CModule::load_data_on_device(&mut reader, device).map_err(|e| {
+            bad(
+                file,
+                "(TorchScript)",
+                format!(
+                    "not a TorchScript archive torch.jit.load reads: {}",
+                    first_line(&e)
+                ),
+            )
+        })?;
+        let call = |name: &str| -> Result<IValue> {
+            module
+                .method_is::<IValue>(name, &[])
+                .map_err(|e| missing(file, name, &e))
+        };
+        let env_id = match call("env")? {
+            IValue::String(s) => s,
+            other => return Err(wrong(file, "env", "a str", &other)),
+        };
+        let gamma = match call("gamma")? {
+            IValue::Double(g) => g,
+            other => return Err(wrong(file, "gamma", "a float", &other)),
+        };
+        let dim = |name: &str| -> Result<usize> {
+            match call(name)? {
+                IValue::Int(i) if i > 0 => Ok(i as usize),
+                other => Err(wrong(file, name, "a positive int", &other)),
+            }
+        };
+        let (obs_dim, act_dim) = (dim("obs_dim")?, dim("act_dim")?);
+        let Some((env, obs, act)) = env_of(&env_id) else {
+            return Err(bad(
+                file,
+                "env()",
+                format!("`{env_id}`: expected Hopper-v4, HalfCheetah-v4 or Walker2d-v4"),
+            ));
+        };
+        if (obs_dim, act_dim) != (obs, act) {
+            return Err(bad(
+                file,
+                "obs_dim()",
+                format!(
+                    "obs_dim() {obs_dim} and act_dim() {act_dim}: {env_id} has {obs} and {act}"
+                ),
+            ));
+        }
+        if !(0.0..1.0).contains(&gamma) {
+            return Err(bad(file, "gamma()", format!("{gamma} is outside [0, 1)")));
+        }
+        let mut p = ScriptPolicy {
+            module,
+            spec: PolicySpec {
+                env: env.to_string(),
+                gamma,
+                obs_dim,
+                act_dim,
+                num_qs: 0,
+                device,
+            },
+            file: file.to_string(),
+        };
+        // Both networks on a batch of zeros: the shapes, and K.
+        let b = 4;
+        let obs = Tensor::zeros([b, obs_dim as i64], (Kind::Float, device));
+        let act = Tensor::zeros([b, act_dim as i64], (Kind::Float, device));
+        let _ = tch::no_grad(|| p.pi_params(&obs))?;
+        let q = tch::no_grad(|| p.call_q(&obs, &act))?;
+        let k = q.size()[0] as usize;
+        if k < 2 {
+            return Err(bad(
+                file,
+                "q_all()",
+                format!("{k} critic(s): ζ is the ensemble's spread, which needs at least 2"),
+            ));
+        }
+        p.spec.num_qs = k;
+        Ok(p)
+    }
+
+    /// `q_all` with its output checked to be `[K, B]` and finite, K as it comes.
+    fn call_q(&self, obs: &Tensor, act: &Tensor) -> Result<Tensor> {
+        use tch::IValue;
+        let out = self
+            .module
+            .method_is(
+                "q_all",
+                &[
+                    IValue::Tensor(obs.shallow_clone()),
+                    IValue::Tensor(act.shallow_clone()),
+                ],
+            )
+            .map_err(|e| missing(&self.file, "q_all", &e))?;
+        let IValue::Tensor(q) = out else {
+            return Err(wrong(&self.file, "q_all", "a tensor [K, B]", &out));
+        };
+        let b = obs.size()[0];
+        let size = q.size();
+        if size.len() != 2
+            || size[1] != b
+            || (self.spec.num_qs > 0 && size[0] as usize != self.spec.num_qs)
+        {
+            return Err(bad(
+                &self.file,
+                "q_all()",
+                format!("returned shape {size:?} for a batch of {b}: expected [K, {b}]"),
+            ));
+        }
+        finite(&q, &self.file, "q_all()")?;
+        Ok(q.to_kind(Kind::Float))
+    }
+}
+
+fn first_line(e: &tch::TchError) -> String {
+    e.to_string().lines().next().unwrap_or("").to_string()
+}
+
+fn missing(file: &str, name: &str, e: &tch::TchError) -> Error {
+    bad(
+        file,
+        format!("{name}()"),
+        format!(
+            "calling it failed ({}); the TorchScript contract needs the methods {}",
+            first_line(e),
+            SCRIPT_METHODS.join(", ")
+        ),
+    )
+}
+
+fn wrong(file: &str, name: &str, expected: &str, got: &tch::IValue) -> Error {
+    bad(
+        file,
+        format!("{name}()"),
+        format!("returned {got:?}, expected {expected}"),
+    )
+}
+
+fn finite(t: &Tensor, file: &str, what: &str) -> Result<()> {
+    if t.isfinite().all().int64_value(&[]) == 0 {
+        return Err(bad(file, what, "returned NaN or infinite values"));
+    }
+    Ok(())
+}
+
+impl PolicyCritic for ScriptPolicy {
+    fn spec(&self) -> &PolicySpec {
+        &self.spec
+    }
+
+    fn pi_params(&self, obs: &Tensor) -> Result<(Tensor, Tensor)> {
+        use tch::IValue;
+        let out = self
+            .module
+            .method_is("pi_params", &[IValue::Tensor(obs.shallow_clone())])
+            .map_err(|e| missing(&self.file, "pi_params", &e))?;
+        let b = obs.size()[0];
+        let want = [b, self.spec.act_dim as i64];
+        match out {
+            IValue::Tuple(v) if v.len() == 2 => {
+                let mut it = v.into_iter();
+                let (Some(IValue::Tensor(mean)), Some(IValue::Tensor(log_std))) =
+                    (it.next(), it.next())
+                else {
+                    return Err(bad(
+                        &self.file,
+                        "pi_params()",
+                        "expected a tuple of two tensors (mean, log_std)",
+                    ));
+                };
+                for (name, t) in [("mean", &mean), ("log_std", &log_std)] {
+                    if t.size() != want {
+                        return Err(bad(
+                            &self.file,
+                            "pi_params()",
+                            format!("{name} has shape {:?}, expected {want:?}", t.size()),
+                        ));
+                    }
+                    finite(t, &self.file, "pi_params()")?;
+                }
+                Ok((mean.to_kind(Kind::Float), log_std.to_kind(Kind::Float)))
+            }
+            other => Err(wrong(
+                &self.file,
+                "pi_params",
+                "a tuple (mean, log_std)",
+                &other,
+            )),
+        }
+    }
+
+    fn q_all(&self, obs: &Tensor, act: &Tensor) -> Result<Tensor> {
+        self.call_q(obs, act)
+    }
+
+    fn obs_std(&self) -> Option<Tensor> {
+        None
+    }
+}

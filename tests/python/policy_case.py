@@ -3,7 +3,7 @@
 
     policy_case.py KIND OUTDIR --env Hopper-v4 --seed S [--num-qs K] [--hidden 256,256,256]
 
-KIND is ``corl`` or ``modules``. The script
+KIND is ``corl``, ``modules`` or ``torchscript``. The script
 
 1. builds a random source model seeded with S: for ``corl``, classes that mirror CORL's
    (github.com/tinkoff-ai/CORL, ``algorithms/offline/sac_n.py``) ``Actor`` and
@@ -14,7 +14,10 @@ KIND is ``corl`` or ``modules``. The script
    ``log_std`` head wide enough to reach both clamps, saved as whole modules to
    ``OUTDIR/source.pt``;
 2. converts it with the command line of ``scripts/export_policy.py`` to
-   ``OUTDIR/policy.safetensors``;
+   ``OUTDIR/policy.safetensors``; for ``torchscript``, wraps the ``modules`` model in
+   ``scripts/luc_torchscript.py``'s template and saves it with ``torch.jit.script`` to
+   ``OUTDIR/policy.pt`` (``--break missing-method|wrong-shape|nan`` breaks the contract on
+   purpose, for the error tests);
 3. writes ``OUTDIR/expected.json``, computed from the SOURCE model in float32:
    ``obs`` (100 x obs_dim, N(0, 1)), ``eps`` (16 x act_dim, N(0, 1)), ``det_actions``
    (tanh(mean(obs_i)) * max_action), ``q`` (K x 100, Q_j(obs_i, det_actions_i)) and ``zeta_pi``:
@@ -208,14 +211,110 @@ def modules_case(obs_dim: int, act_dim: int, hidden: list[int], k: int, path: Pa
     return dist, q, 1.0
 
 
+# ----------------------------------------------------------------------------------------------
+# The TorchScript case: the `modules` model behind luc's template (scripts/luc_torchscript.py).
+# ----------------------------------------------------------------------------------------------
+
+sys.path.insert(0, str(REPO / "scripts"))
+from luc_torchscript import LucPolicyCritic  # noqa: E402
+
+
+class ScriptActor(nn.Module):
+    def __init__(self, trunk: nn.Module, mean: nn.Module, log_std: nn.Module, m: torch.Tensor, s: torch.Tensor, eps: float):
+        super().__init__()
+        self.trunk, self.mean, self.log_std = trunk, mean, log_std
+        self.register_buffer("m", m)
+        self.register_buffer("s", s + eps)
+
+    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        h = self.trunk((obs - self.m) / self.s)
+        return self.mean(h), self.log_std(h)
+
+
+class ScriptCritic(nn.Module):
+    def __init__(self, net: nn.Module, m: torch.Tensor, s: torch.Tensor, eps: float):
+        super().__init__()
+        self.net = net
+        self.register_buffer("m", m)
+        self.register_buffer("s", s + eps)
+
+    def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+        return self.net(torch.cat([(obs - self.m) / self.s, act], -1))
+
+
+class WrongShape(LucPolicyCritic):
+    @torch.jit.export
+    def q_all(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+        qs: list[torch.Tensor] = []
+        for q in self.critics:
+            qs.append(q(obs, act).reshape(-1))
+        return torch.stack(qs).t()  # [B, K]: not the contract's [K, B]
+
+
+class NanMean(LucPolicyCritic):
+    @torch.jit.export
+    def pi_params(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        mean, log_std = self.actor(obs)
+        return mean * float("nan"), log_std.clamp(self._lo, self._hi)
+
+
+class NoQAll(nn.Module):
+    """The contract without q_all."""
+
+    def __init__(self, actor: nn.Module):
+        super().__init__()
+        self.actor = actor
+
+    @torch.jit.export
+    def pi_params(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.actor(obs)
+
+    @torch.jit.export
+    def env(self) -> str:
+        return "Hopper-v4"
+
+    @torch.jit.export
+    def gamma(self) -> float:
+        return 0.99
+
+    @torch.jit.export
+    def obs_dim(self) -> int:
+        return 11
+
+    @torch.jit.export
+    def act_dim(self) -> int:
+        return 3
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.pi_params(obs)[0]
+
+
+def script_case(obs_dim: int, act_dim: int, hidden: list[int], k: int, path: Path, env: str, broken: str | None):
+    """The `modules` model under the TorchScript contract, saved with torch.jit.script."""
+    source = path.with_name("source.pt")
+    dist, q, max_action = modules_case(obs_dim, act_dim, hidden, k, source)
+    d = torch.load(source, weights_only=False)
+    m, s, eps = d["obs_mean"], d["obs_std"], d["obs_norm_eps"]
+    actor = ScriptActor(d["actor_trunk"], d["mean"], d["log_std"], m, s, eps)
+    critics = [ScriptCritic(c, m, s, eps) for c in d["critics"]]
+    cls = {None: LucPolicyCritic, "wrong-shape": WrongShape, "nan": NanMean}.get(broken)
+    if broken == "missing-method":
+        module = NoQAll(actor)
+    else:
+        module = cls(actor, critics, env=env, gamma=GAMMA, obs_dim=obs_dim, act_dim=act_dim)
+    torch.jit.script(module).save(str(path))
+    return dist, q, max_action
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("kind", choices=["corl", "modules"])
+    p.add_argument("kind", choices=["corl", "modules", "torchscript"])
     p.add_argument("outdir", type=Path)
     p.add_argument("--env", required=True, choices=list(ENVS))
     p.add_argument("--seed", required=True, type=int)
     p.add_argument("--num-qs", type=int, default=10)
     p.add_argument("--hidden", default="256,256,256", help="comma-separated widths (default 256,256,256)")
+    p.add_argument("--break", dest="broken", choices=["missing-method", "wrong-shape", "nan"], help="(torchscript) break the contract")
     args = p.parse_args()
     hidden = [int(h) for h in args.hidden.split(",") if h.strip()]
     if not hidden or min(hidden) < 1 or args.num_qs < 2:
@@ -226,14 +325,16 @@ def main() -> int:
     source, policy = out / "source.pt", out / "policy.safetensors"
 
     torch.manual_seed(args.seed)
-    make = corl_case if args.kind == "corl" else modules_case
-    dist, q, max_action = make(obs_dim, act_dim, hidden, args.num_qs, source)
-
-    cmd = [sys.executable, str(EXPORTER), args.kind, str(source), "--env", args.env, "--gamma", str(GAMMA), "-o", str(policy)]
-    r = subprocess.run(cmd, capture_output=True, text=True)
-    if r.returncode != 0:
-        sys.stderr.write(f"policy_case.py: {' '.join(cmd)} failed with status {r.returncode}:\n{r.stderr}")
-        return r.returncode
+    if args.kind == "torchscript":
+        dist, q, max_action = script_case(obs_dim, act_dim, hidden, args.num_qs, out / "policy.pt", args.env, args.broken)
+    else:
+        make = corl_case if args.kind == "corl" else modules_case
+        dist, q, max_action = make(obs_dim, act_dim, hidden, args.num_qs, source)
+        cmd = [sys.executable, str(EXPORTER), args.kind, str(source), "--env", args.env, "--gamma", str(GAMMA), "-o", str(policy)]
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        if r.returncode != 0:
+            sys.stderr.write(f"policy_case.py: {' '.join(cmd)} failed with status {r.returncode}:\n{r.stderr}")
+            return r.returncode
 
     g = torch.Generator().manual_seed(args.seed + 1)
     obs = torch.randn(N_OBS, obs_dim, generator=g, dtype=torch.float32)

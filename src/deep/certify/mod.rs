@@ -800,7 +800,7 @@ impl Checkpoint {
                     trained_on_this_dataset: fp == meta.dataset.fingerprint,
                 })
             }
-            Origin::Layout => None,
+            Origin::Layout | Origin::Script => None,
         };
         Source {
             checkpoint: self.path.clone(),
