@@ -841,7 +841,10 @@ mod tests {
     use crate::deep::agent::Agent;
     use crate::deep::config::{Algo, Config};
 
+    /// A small untrained agent. Its initialisation reseeds libtorch's global generator, so it
+    /// takes the generator's lock: a test that draws from it (the attacks') is not disturbed.
     fn agent() -> Agent {
+        let _g = crate::deep::tests::torch_rng_lock();
         let mut c = Config::preset(Algo::Rorl, "hopper", "random", "cpu-small", 3).unwrap();
         c.num_qs = 4;
         c.width = 16;
